@@ -1,0 +1,19 @@
+#pragma once
+// Atomic file output: write to a temporary file beside the target, then rename over it, so a
+// failed or interrupted run never leaves a partial file under the final name.
+
+#include <functional>
+#include <string>
+
+namespace reefmesh {
+
+// Calls `write(tmp_path)` with a temporary path in the target's directory that keeps the
+// target's extension (so writers that pick a format by extension work), then renames it to
+// `path`. If `write` throws or the rename fails, the temporary file is removed and a
+// ProcessingError naming `path` and the reason is thrown.
+void WriteAtomically(const std::string& path, const std::function<void(const std::string&)>& write);
+
+// Writes `contents` to `path` atomically (fsync before rename).
+void WriteTextAtomically(const std::string& path, const std::string& contents);
+
+}  // namespace reefmesh

@@ -1,0 +1,20 @@
+include(GoogleTest)
+set(REEFMESH_TEST_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
+
+# reefmesh_test(<name> SOURCES ... DEPS ...): one GoogleTest binary, its cases registered in CTest.
+function(reefmesh_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    REEFMESH_TEST_DATA_DIR="${REEFMESH_TEST_DATA_DIR}"
+    REEFMESH_BINARY="$<TARGET_FILE:reefmesh>")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+reefmesh_test(util_test SOURCES util/options_io_test.cc util/atomic_file_test.cc DEPS reefmesh_util)
+reefmesh_test(io_test SOURCES io/image_io_test.cc io/calibration_test.cc DEPS reefmesh_io)
+reefmesh_test(enhance_test SOURCES enhance/clahe_test.cc enhance/enhance_test.cc DEPS reefmesh_enhance reefmesh_io opencv_imgcodecs)
+reefmesh_test(pipeline_test SOURCES pipeline/config_test.cc DEPS reefmesh_pipeline)
+reefmesh_test(cli_test SOURCES cli/cli_test.cc DEPS reefmesh_io)
+add_dependencies(cli_test reefmesh)
