@@ -18,3 +18,11 @@ reefmesh_test(enhance_test SOURCES enhance/clahe_test.cc enhance/enhance_test.cc
 reefmesh_test(pipeline_test SOURCES pipeline/config_test.cc DEPS reefmesh_pipeline)
 reefmesh_test(cli_test SOURCES cli/cli_test.cc DEPS reefmesh_io)
 add_dependencies(cli_test reefmesh)
+
+# Per-pair pipeline layers (issue 3). Each list is owned by that layer's author.
+set(FEATURES_TEST_SOURCES features/placeholder_test.cc)
+set(GEOMETRY_TEST_SOURCES geometry/placeholder_test.cc)
+set(MESH_TEST_SOURCES mesh/placeholder_test.cc)
+reefmesh_test(features_test SOURCES ${FEATURES_TEST_SOURCES} DEPS reefmesh_features opencv_imgcodecs)
+reefmesh_test(geometry_test SOURCES ${GEOMETRY_TEST_SOURCES} DEPS reefmesh_geometry opencv_imgcodecs)
+reefmesh_test(mesh_test SOURCES ${MESH_TEST_SOURCES} DEPS reefmesh_mesh)

@@ -1,0 +1,1 @@
+namespace reefmesh {}  // placeholder until the layer lands
