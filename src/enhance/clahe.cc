@@ -41,16 +41,19 @@ AxisBlend BlendAt(int y, int tile, int count) {
   return {j, j + 1, tile - i, i};
 }
 
-// Exact round-half-away of num / den for num >= 0, den > 0, without a per-pixel integer
-// division: a double estimate corrected by one comparison each way.
-inline int64_t RoundedQuotient(int64_t s, int64_t n, double inv_2n) {
-  const int64_t num = 2 * s + n;
-  const int64_t den = 2 * n;
-  int64_t q = static_cast<int64_t>(static_cast<double>(num) * inv_2n);
-  if ((q + 1) * den <= num) ++q;
-  if (q * den > num) --q;
-  return q;
-}
+// Exact floor(n / d) for a fixed d without a per-pixel division: n * ceil(2^64 / d) / 2^64.
+// Exact while n < 2^64 / d (Granlund-Montgomery), which Clahe checks before using it.
+__extension__ typedef unsigned __int128 Uint128;  // GCC/Clang extension; one mul instruction
+class ExactDivider {
+ public:
+  explicit ExactDivider(uint64_t d) : magic_(~uint64_t{0} / d + 1) {}
+  uint64_t operator()(uint64_t n) const {
+    return static_cast<uint64_t>((static_cast<Uint128>(n) * magic_) >> 64);
+  }
+
+ private:
+  uint64_t magic_;
+};
 
 template <typename T>
 constexpr double MaxValue() {
@@ -141,42 +144,85 @@ TileMaps<T> BuildTileMaps(const cv::Mat& image, const ClaheOptions& options) {
   return maps;
 }
 
-template <typename T>
-cv::Mat ClaheTyped(const cv::Mat& image, const ClaheOptions& options) {
-  const TileMaps<T> maps = BuildTileMaps<T>(image, options);
+// A run of output columns that blends the same two tile columns: the column weight of the
+// second tile grows by one per pixel, so the inner loop needs no per-pixel table of weights.
+struct ColumnSegment {
+  int x_begin, x_end;  // output columns [x_begin, x_end)
+  int tile0, tile1;    // tile columns blended
+  int w1_begin;        // weight of tile1 at x_begin (weight of tile0 is tile_cols - w1)
+};
+
+std::vector<ColumnSegment> ColumnSegments(int cols, int pad_left, int tile_cols, int count) {
+  std::vector<ColumnSegment> segments;
+  for (int x = 0; x < cols; ++x) {
+    const AxisBlend b = BlendAt(x + pad_left, tile_cols, count);
+    if (segments.empty() || segments.back().tile0 != b.tile0 || segments.back().tile1 != b.tile1) {
+      segments.push_back({x, x + 1, b.tile0, b.tile1, b.w1});
+    } else {
+      segments.back().x_end = x + 1;
+    }
+  }
+  return segments;
+}
+
+template <typename T, bool kIdentityIndex>
+void BlendRows(const TileMaps<T>& maps, const ClaheOptions& options, cv::Mat& out) {
   const ClaheLayout& L = maps.layout;
   const int tr = options.num_tiles[0], tc = options.num_tiles[1];
   const int nb = maps.lut_size;
-
-  std::vector<AxisBlend> cols(image.cols);
-  for (int x = 0; x < image.cols; ++x) cols[x] = BlendAt(x + L.pad_left, L.tile_cols, tc);
-
-  const int64_t n = static_cast<int64_t>(L.tile_rows) * L.tile_cols;
-  const double inv_2n = 1.0 / static_cast<double>(2 * n);
-  cv::Mat out(image.size(), image.type());
-  for (int y = 0; y < image.rows; ++y) {
+  const std::vector<ColumnSegment> segments = ColumnSegments(out.cols, L.pad_left, L.tile_cols, tc);
+  const int64_t n = static_cast<int64_t>(L.tile_rows) * L.tile_cols;  // even: tiles are even
+  const ExactDivider divide(static_cast<uint64_t>(n));
+  const int tw = L.tile_cols;
+  for (int y = 0; y < out.rows; ++y) {
     const AxisBlend rb = BlendAt(y + L.pad_top, L.tile_rows, tr);
     const T* top = &maps.luts[static_cast<size_t>(rb.tile0) * tc * nb];
     const T* bottom = &maps.luts[static_cast<size_t>(rb.tile1) * tc * nb];
     const T* in = maps.padded.template ptr<T>(y + L.pad_top) + L.pad_left;
     T* dst = out.ptr<T>(y);
-    for (int x = 0; x < image.cols; ++x) {
-      const AxisBlend& cb = cols[x];
-      const size_t o0 = static_cast<size_t>(cb.tile0) * nb, o1 = static_cast<size_t>(cb.tile1) * nb;
-      if constexpr (std::is_integral_v<T>) {
-        const int idx = maps.lut_index[in[x]];
-        const int64_t s = rb.w0 * (static_cast<int64_t>(cb.w0) * top[o0 + idx] +
-                                   static_cast<int64_t>(cb.w1) * top[o1 + idx]) +
-                          rb.w1 * (static_cast<int64_t>(cb.w0) * bottom[o0 + idx] +
-                                   static_cast<int64_t>(cb.w1) * bottom[o1 + idx]);
-        dst[x] = static_cast<T>(RoundedQuotient(s, n, inv_2n));
-      } else {
-        const int idx = BinOf(in[x], nb, 1.0);
-        const double s = rb.w0 * (cb.w0 * top[o0 + idx] + cb.w1 * top[o1 + idx]) +
-                         rb.w1 * (cb.w0 * bottom[o0 + idx] + cb.w1 * bottom[o1 + idx]);
-        dst[x] = static_cast<T>(s / static_cast<double>(n));
+    for (const ColumnSegment& seg : segments) {
+      const T* ul = top + static_cast<size_t>(seg.tile0) * nb;
+      const T* ur = top + static_cast<size_t>(seg.tile1) * nb;
+      const T* bl = bottom + static_cast<size_t>(seg.tile0) * nb;
+      const T* br = bottom + static_cast<size_t>(seg.tile1) * nb;
+      int64_t k = seg.w1_begin;
+      for (int x = seg.x_begin; x < seg.x_end; ++x, ++k) {
+        if constexpr (std::is_integral_v<T>) {
+          const int idx = kIdentityIndex ? in[x] : maps.lut_index[in[x]];
+          const int64_t s = rb.w0 * ((tw - k) * ul[idx] + k * ur[idx]) +
+                            rb.w1 * ((tw - k) * bl[idx] + k * br[idx]);
+          // Round half away from zero of s / n, with n even: floor((s + n/2) / n).
+          dst[x] = static_cast<T>(divide(static_cast<uint64_t>(s + n / 2)));
+        } else {
+          const int idx = BinOf(in[x], nb, 1.0);
+          const double kd = static_cast<double>(k), wd = static_cast<double>(tw - k);
+          const double s = rb.w0 * (wd * ul[idx] + kd * ur[idx]) + rb.w1 * (wd * bl[idx] + kd * br[idx]);
+          dst[x] = static_cast<T>(s / static_cast<double>(n));
+        }
       }
     }
+  }
+}
+
+template <typename T>
+cv::Mat ClaheTyped(const cv::Mat& image, const ClaheOptions& options) {
+  const TileMaps<T> maps = BuildTileMaps<T>(image, options);
+  const ClaheLayout& L = maps.layout;
+  if constexpr (std::is_integral_v<T>) {
+    // The multiply-high division is exact for numerators below 2^64 / n.
+    const double n = static_cast<double>(L.pixels_per_tile);
+    if (MaxValue<T>() * n * n * 2.0 >= 1.8e19) {
+      throw InputError("CLAHE tiles of " + std::to_string(L.pixels_per_tile) +
+                       " pixels are too large: use more tiles");
+    }
+  }
+  cv::Mat out(image.size(), image.type());
+  bool identity = std::is_same_v<T, uint8_t>;
+  for (size_t v = 0; identity && v < maps.lut_index.size(); ++v) identity = maps.lut_index[v] == static_cast<int>(v);
+  if (identity) {
+    BlendRows<T, true>(maps, options, out);
+  } else {
+    BlendRows<T, false>(maps, options, out);
   }
   return out;
 }
