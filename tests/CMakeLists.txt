@@ -16,7 +16,7 @@ reefmesh_test(util_test SOURCES util/options_io_test.cc util/atomic_file_test.cc
 reefmesh_test(io_test SOURCES io/image_io_test.cc io/calibration_test.cc DEPS reefmesh_io)
 reefmesh_test(enhance_test SOURCES enhance/clahe_test.cc enhance/enhance_test.cc DEPS reefmesh_enhance reefmesh_io opencv_imgcodecs)
 reefmesh_test(pipeline_test SOURCES pipeline/config_test.cc DEPS reefmesh_pipeline)
-reefmesh_test(cli_test SOURCES cli/cli_test.cc DEPS reefmesh_io)
+reefmesh_test(cli_test SOURCES cli/cli_test.cc DEPS opencv_core opencv_imgcodecs)
 add_dependencies(cli_test reefmesh)
 
 # Per-pair pipeline layers (issue 3). Each list is owned by that layer's author.
