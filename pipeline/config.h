@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "enhance/enhance.h"
+#include "util/options_io.h"
 #include "util/status.h"
 
 namespace reefmesh {
@@ -23,10 +24,32 @@ struct Config {
   }
 };
 
-// Defaults, then `config_path` (if not empty), then each "key=value" of `overrides` in order.
-// Throws InputError naming the file, key and value for a missing file, bad YAML, an unknown key,
-// a value of the wrong type or one that fails a stage's Check().
-Config LoadConfig(const std::string& config_path, const std::vector<std::string>& overrides);
+// Builds the YAML tree of a configuration: `config_path` (if not empty), then each "key=value" of
+// `overrides` in order. Throws InputError for a missing file, bad YAML or a malformed override.
+YAML::Node LoadConfigTree(const std::string& config_path, const std::vector<std::string>& overrides);
+
+// Defaults of T, then `config_path` (if not empty), then `overrides`; then T::Check(). Throws
+// InputError naming the file, key and value for an unknown key, a value of the wrong type or one
+// that fails Check(). Any Options struct with Visit and Check can be loaded this way.
+template <typename T>
+T LoadOptionsFromFiles(const std::string& config_path, const std::vector<std::string>& overrides) {
+  const YAML::Node root = LoadConfigTree(config_path, overrides);
+  const std::string where = config_path.empty() ? "" : config_path + ": ";
+  T options;
+  try {
+    ReadOptions(root, "", options);
+  } catch (const InputError& e) {
+    throw InputError(where + e.what());
+  }
+  const Status status = options.Check();
+  if (!status.ok()) throw InputError(where + status.message());
+  return options;
+}
+
+// The main configuration (config/default.yaml).
+inline Config LoadConfig(const std::string& config_path, const std::vector<std::string>& overrides) {
+  return LoadOptionsFromFiles<Config>(config_path, overrides);
+}
 
 // The effective configuration as JSON (for stats.json and run.json).
 nlohmann::json ConfigToJson(const Config& config);
