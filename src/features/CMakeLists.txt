@@ -1,3 +1,3 @@
 reefmesh_layer(features
-  SOURCES features.cc
-  DEPS reefmesh_enhance reefmesh_util opencv_core opencv_features2d opencv_flann)
+  SOURCES detect.cc match.cc outlier_rule.cc
+  DEPS reefmesh_enhance reefmesh_util opencv_core opencv_imgproc opencv_features2d opencv_flann)
