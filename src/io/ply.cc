@@ -100,6 +100,33 @@ std::optional<PlyType> ParseType(const std::string& name) {
 
 bool IsFloating(PlyType t) { return t == PlyType::kFloat32 || t == PlyType::kFloat64; }
 
+// Whether an ASCII value fits the declared type; a binary value always does.
+bool FitsType(double value, PlyType t) {
+  auto in = [value](auto type_tag) {
+    using T = decltype(type_tag);
+    return value >= static_cast<double>(std::numeric_limits<T>::lowest()) &&
+           value <= static_cast<double>(std::numeric_limits<T>::max());
+  };
+  switch (t) {
+    case PlyType::kInt8:
+      return in(int8_t{});
+    case PlyType::kUint8:
+      return in(uint8_t{});
+    case PlyType::kInt16:
+      return in(int16_t{});
+    case PlyType::kUint16:
+      return in(uint16_t{});
+    case PlyType::kInt32:
+      return in(int32_t{});
+    case PlyType::kUint32:
+      return in(uint32_t{});
+    case PlyType::kFloat32:
+    case PlyType::kFloat64:
+      return true;  // overflow of float becomes inf, as in binary files
+  }
+  return false;
+}
+
 enum class PlyFormat { kAscii, kBinaryLittleEndian, kBinaryBigEndian };
 
 struct PlyProperty {
@@ -284,8 +311,9 @@ class BodyReader {
     if (ec != std::errc() || p != last) {
       throw BodyError{"not a number: '" + data_.substr(pos_, end - pos_) + "'"};
     }
-    if (!IsFloating(type) && value != std::floor(value)) {
-      throw BodyError{"not an integer: '" + data_.substr(pos_, end - pos_) + "'"};
+    if (!IsFloating(type) && (value != std::floor(value) || !FitsType(value, type))) {
+      throw BodyError{"not an integer of the declared type: '" + data_.substr(pos_, end - pos_) +
+                      "'"};
     }
     pos_ = end;
     return value;
@@ -301,9 +329,14 @@ std::string ReadWholeFile(const std::string& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw InputError("PLY file not found: " + path);
   if (fs::is_directory(path, ec)) throw InputError("PLY path is a directory: " + path);
-  std::ifstream in(path, std::ios::binary);
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) throw InputError("cannot open PLY file " + path);
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::string data(static_cast<size_t>(in.tellg()), '\0');
+  in.seekg(0);
+  if (!in.read(data.data(), static_cast<std::streamsize>(data.size()))) {
+    throw InputError("cannot read PLY file " + path);
+  }
+  return data;
 }
 
 }  // namespace
@@ -349,8 +382,9 @@ PlyData ReadPly(const std::string& path) {
                                            [](const PlyElement& e) { return e.name == "vertex"; });
   if (vertex_element == header.elements.end()) throw fail("no vertex element");
   const int64_t vertex_count = vertex_element->count;
-  if (vertex_count > std::numeric_limits<int>::max())
+  if (vertex_count > std::numeric_limits<int>::max()) {
     throw fail("too many vertices for int indices");
+  }
 
   PlyData result;
   BodyReader body(data, header.body_offset, header.format);
@@ -389,6 +423,7 @@ PlyData ReadPly(const std::string& path) {
       if (indices >= 0 && !element.properties[indices].is_list) indices = -1;
     }
 
+    std::vector<int> corners;  // of the current face, reused
     int64_t item = 0;
     try {
       for (; item < element.count; ++item) {
@@ -402,7 +437,9 @@ PlyData ReadPly(const std::string& path) {
               if (n < kTriangleCorners) {
                 throw BodyError{"face has " + std::to_string(n) + " corners, needs at least 3"};
               }
-              std::vector<int> corners(static_cast<size_t>(n));
+              // A corrupt count must not allocate more than the file could hold.
+              if (static_cast<size_t>(n) > body.remaining()) throw BodyError{"file ends early"};
+              corners.resize(static_cast<size_t>(n));
               for (int& c : corners) {
                 const int64_t index = body.ReadIndex(prop.type);
                 if (index >= vertex_count) {

@@ -275,6 +275,16 @@ TEST_F(PlyTest, TruncatedBinaryFileIsInputError) {
   EXPECT_NE(msg.find("vertex 1 of 4: file ends early"), std::string::npos) << msg;
 }
 
+TEST_F(PlyTest, CorruptHugeListCountIsTruncationNotAllocation) {
+  std::string bytes =
+      "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+      "property float z\nelement face 1\nproperty list uint int vertex_indices\nend_header\n";
+  for (float v : {1.0f, 2.0f, 3.0f}) AppendBigEndian(bytes, v);
+  AppendBigEndian(bytes, uint32_t{0x7fffffff});
+  WriteBytes(Path("huge.ply"), bytes);
+  EXPECT_NE(ReadError(Path("huge.ply")).find("face 0 of 1: file ends early"), std::string::npos);
+}
+
 TEST_F(PlyTest, TruncatedAsciiFileAndHeaderAreInputErrors) {
   WriteBytes(Path("ascii.ply"),
              "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
@@ -309,6 +319,14 @@ TEST_F(PlyTest, MalformedFilesAreInputErrors) {
        "bad element count"},
       {"bad_number", "ply\nformat ascii 1.0\nelement vertex 1\n" + xyz + "end_header\n1 two 3\n",
        "vertex 0 of 1: not a number: 'two'"},
+      {"colour_out_of_range",
+       "ply\nformat ascii 1.0\nelement vertex 1\n" + xyz +
+           "property uchar red\nend_header\n1 2 3 300\n",
+       "vertex 0 of 1: not an integer of the declared type: '300'"},
+      {"fractional_label",
+       "ply\nformat ascii 1.0\nelement vertex 1\n" + xyz +
+           "property int label\nend_header\n1 2 3 0.5\n",
+       "vertex 0 of 1: not an integer of the declared type: '0.5'"},
       {"face_index_out_of_range",
        "ply\nformat ascii 1.0\nelement vertex 3\n" + xyz +
            "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 "
