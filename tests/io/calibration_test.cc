@@ -194,6 +194,37 @@ TEST_F(CalibrationFileTest, ReadsYamlWithoutHeaderAndPlainLists) {
   EXPECT_EQ(c.T, cv::Vec3d(-0.2, 0, 0));
 }
 
+TEST_F(CalibrationFileTest, ReadsJson) {
+  auto matrix = [](int rows, int cols, const std::string& data) {
+    return "{ \"type_id\": \"opencv-matrix\", \"rows\": " + std::to_string(rows) +
+           ", \"cols\": " + std::to_string(cols) + ", \"dt\": \"d\", \"data\": [ " + data + " ] }";
+  };
+  WriteText(Path("calib.json"),
+            "{\n\"image_width\": 640,\n\"image_height\": 480,\n"
+            "\"K1\": " +
+                matrix(3, 3, "500, 0, 320, 0, 500, 240, 0, 0, 1") +
+                ",\n"
+                "\"D1\": " +
+                matrix(1, 4, "0.1, 0, 0, 0") +
+                ",\n"
+                "\"K2\": " +
+                matrix(3, 3, "510, 0, 320, 0, 510, 240, 0, 0, 1") +
+                ",\n"
+                "\"D2\": " +
+                matrix(1, 5, "0, 0, 0, 0, 0.2") +
+                ",\n"
+                "\"R\": " +
+                matrix(3, 3, "1, 0, 0, 0, 1, 0, 0, 0, 1") +
+                ",\n"
+                "\"T\": " +
+                matrix(3, 1, "-0.1, 0, 0") + "\n}\n");
+  const StereoCalibration c = ReadStereoCalibration(Path("calib.json"));
+  EXPECT_EQ(c.image_height, 480);
+  EXPECT_EQ(c.K2(0, 0), 510);
+  EXPECT_EQ(c.D2, (std::vector<double>{0, 0, 0, 0, 0.2}));
+  EXPECT_EQ(c.T, cv::Vec3d(-0.1, 0, 0));
+}
+
 TEST_F(CalibrationFileTest, AcceptsAgreeingAliases) {
   auto nodes = GoodNodes();
   nodes["M1"] = nodes["K1"];
@@ -247,6 +278,9 @@ struct BrokenCase {
   std::string value;  // its new text
   const char* want;   // expected in the message, after the file name
 };
+
+// Names the case in gtest output instead of dumping its bytes.
+void PrintTo(const BrokenCase& c, std::ostream* os) { *os << c.name; }
 
 class BrokenCalibrationTest : public TempDirTest,
                               public ::testing::WithParamInterface<BrokenCase> {};
