@@ -1,3 +1,3 @@
 reefmesh_layer(mesh
-  SOURCES mesh.cc
+  SOURCES delaunay_surface.cc
   DEPS reefmesh_geometry reefmesh_util CGAL::CGAL Eigen3::Eigen)

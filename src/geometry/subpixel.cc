@@ -1,0 +1,324 @@
+#include "geometry/subpixel.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
+
+#include "util/check.h"
+
+namespace reefmesh {
+namespace {
+
+cv::Mat Rectify(const cv::Mat& gray, const char* which, const StereoRig& rig, const cv::Matx33d& K,
+                const std::vector<double>& D, const cv::Matx33d& R, const cv::Matx34d& P) {
+  if (gray.empty() || gray.channels() != 1 ||
+      (gray.depth() != CV_8U && gray.depth() != CV_16U && gray.depth() != CV_32F)) {
+    throw InputError(std::string("RectifyPair: the ") + which +
+                     " image must be a single-channel 8-bit, 16-bit or float image");
+  }
+  if (gray.size() != rig.image_size()) {
+    throw InputError(std::string("RectifyPair: the ") + which + " image is " +
+                     std::to_string(gray.cols) + "x" + std::to_string(gray.rows) +
+                     " but the calibration is for " + std::to_string(rig.image_size().width) + "x" +
+                     std::to_string(rig.image_size().height));
+  }
+  cv::Mat map_x, map_y, as_float, out;
+  cv::initUndistortRectifyMap(K, DistortionCoefficients(D), R, P, gray.size(), CV_32FC1, map_x,
+                              map_y);
+  gray.convertTo(as_float, CV_32F);
+  cv::remap(as_float, out, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+  return out;
+}
+
+// Keys' cubic convolution weights (a = -0.5) of the samples at offsets -1, 0, 1, 2 for a
+// fractional position t in [0, 1).
+std::array<double, 4> CubicWeights(double t) {
+  constexpr double a = -0.5;
+  auto near = [](double x) { return ((a + 2) * x - (a + 3)) * x * x + 1; };       // |x| <= 1
+  auto far = [](double x) { return ((a * x - 5 * a) * x + 8 * a) * x - 4 * a; };  // 1 < |x| < 2
+  return {far(1 + t), near(t), near(1 - t), far(2 - t)};
+}
+
+// Their derivatives with respect to t.
+std::array<double, 4> CubicWeightDerivatives(double t) {
+  constexpr double a = -0.5;
+  auto near = [](double x) { return (3 * (a + 2) * x - 2 * (a + 3)) * x; };
+  auto far = [](double x) { return (3 * a * x - 10 * a) * x + 8 * a; };
+  return {far(1 + t), near(t), -near(1 - t), -far(2 - t)};
+}
+
+// Bicubic value and gradient at one sub-pixel position; false if it is less than two pixels
+// inside the image.
+bool SampleWithGradient(const cv::Mat& image, double x, double y, double* value, double* dx,
+                        double* dy) {
+  if (!(x >= 2 && y >= 2 && x <= image.cols - 3 && y <= image.rows - 3)) return false;
+  const int ix = static_cast<int>(std::floor(x)), iy = static_cast<int>(std::floor(y));
+  const std::array<double, 4> wx = CubicWeights(x - ix), dwx = CubicWeightDerivatives(x - ix);
+  const std::array<double, 4> wy = CubicWeights(y - iy), dwy = CubicWeightDerivatives(y - iy);
+  double v = 0, d = 0, e = 0;
+  for (int m = 0; m < 4; ++m) {
+    const float* row = image.ptr<float>(iy - 1 + m) + (ix - 1);
+    double h = 0, hd = 0;
+    for (int n = 0; n < 4; ++n) {
+      h += wx[n] * row[n];
+      hd += dwx[n] * row[n];
+    }
+    v += wy[m] * h;
+    d += wy[m] * hd;
+    e += dwy[m] * h;
+  }
+  *value = v;
+  *dx = d;
+  *dy = e;
+  return true;
+}
+
+// A (w x h) window centred at a sub-pixel position, bicubic: bilinear interpolation smooths a
+// window differently at every sub-pixel shift, which biases the disparity towards whole pixels.
+// The caller keeps the window two pixels inside the image.
+cv::Mat Sample(const cv::Mat& image, cv::Size size, cv::Point2d center) {
+  const double x0 = center.x - (size.width - 1) / 2.0, y0 = center.y - (size.height - 1) / 2.0;
+  const int ix = static_cast<int>(std::floor(x0)), iy = static_cast<int>(std::floor(y0));
+  const std::array<double, 4> wx = CubicWeights(x0 - ix), wy = CubicWeights(y0 - iy);
+  // Horizontal pass over the rows needed, then the vertical pass.
+  cv::Mat rows(size.height + 3, size.width, CV_64F);
+  for (int r = 0; r < rows.rows; ++r) {
+    const int y = std::clamp(iy - 1 + r, 0, image.rows - 1);
+    const float* src = image.ptr<float>(y);
+    double* dst = rows.ptr<double>(r);
+    for (int c = 0; c < size.width; ++c) {
+      double v = 0;
+      for (int k = 0; k < 4; ++k) v += wx[k] * src[std::clamp(ix - 1 + c + k, 0, image.cols - 1)];
+      dst[c] = v;
+    }
+  }
+  cv::Mat out(size, CV_64F);
+  for (int r = 0; r < size.height; ++r) {
+    double* dst = out.ptr<double>(r);
+    for (int c = 0; c < size.width; ++c) {
+      double v = 0;
+      for (int k = 0; k < 4; ++k) v += wy[k] * rows.at<double>(r + k, c);
+      dst[c] = v;
+    }
+  }
+  return out;
+}
+
+// Zero-mean normalized cross-correlation of two equal-size windows; `b` may be a column range.
+double Zncc(const cv::Mat& a, const cv::Mat& b) {
+  cv::Scalar ma, sa, mb, sb;
+  cv::meanStdDev(a, ma, sa);
+  cv::meanStdDev(b, mb, sb);
+  if (sa[0] <= 0 || sb[0] <= 0) return -1.0;
+  const double n = static_cast<double>(a.total());
+  return ((a - ma[0]).dot(b - mb[0])) / (n * sa[0] * sb[0]);
+}
+
+}  // namespace
+
+Status SubpixelOptions::Check() const {
+  return FirstError({
+      CheckAtLeast("window_radius_px", window_radius_px, 1),
+      CheckAtLeast("search_radius_px", search_radius_px, 1),
+      CheckRange("min_zncc", min_zncc, -1.0, 1.0),
+      CheckAtLeast("min_window_stddev", min_window_stddev, 0.0),
+      CheckAtLeast("max_iterations", max_iterations, 1),
+      CheckPositive("step_tolerance_px", step_tolerance_px),
+      CheckPositive("max_disparity_gradient", max_disparity_gradient),
+      CheckAtLeast("max_vertical_offset_px", max_vertical_offset_px, 0.0),
+      CheckRange("center_window_radius_px", center_window_radius_px, 1, window_radius_px),
+      CheckPositive("max_center_disagreement_px", max_center_disagreement_px),
+  });
+}
+
+RectifiedPair RectifyPair(const StereoRig& rig, const cv::Mat& left_gray,
+                          const cv::Mat& right_gray) {
+  const StereoCalibration& c = rig.calibration();
+  return {
+      Rectify(left_gray, "left", rig, c.K1, c.D1, rig.rect_from_left(), rig.left_projection()),
+      Rectify(right_gray, "right", rig, c.K2, c.D2, rig.rect_from_right(), rig.right_projection())};
+}
+
+SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left_rect,
+                              double disparity_px, const SubpixelOptions& options) {
+  options.Check().WithPrefix("subpixel.").ThrowIfInvalid();
+  if (pair.left.type() != CV_32FC1 || pair.right.type() != CV_32FC1 ||
+      pair.left.size() != pair.right.size()) {
+    throw InputError("RefineDisparity: needs a RectifiedPair from RectifyPair");
+  }
+  SubpixelMatch out;
+  out.disparity_px = disparity_px;
+  const int r = options.window_radius_px;
+  const int s = options.search_radius_px;
+  const cv::Size size = pair.left.size();
+  const double x_right = left_rect.x - disparity_px;
+  // Two pixels of interpolation support; on the right also the search, the Lucas-Kanade
+  // gradient and up to a pixel of Lucas-Kanade travel (vertically up to the allowed offset).
+  const double margin_left = r + 2;
+  const double margin_right = r + s + 4;
+  const double margin_y = r + 3 + options.max_vertical_offset_px;
+  if (!(left_rect.x - margin_left >= 0 && left_rect.x + margin_left <= size.width - 1 &&
+        x_right - margin_right >= 0 && x_right + margin_right <= size.width - 1 &&
+        left_rect.y - margin_y >= 0 && left_rect.y + margin_y <= size.height - 1)) {
+    out.status = SubpixelStatus::kOutOfImage;
+    return out;
+  }
+  const int w = 2 * r + 1;
+  const cv::Mat tmpl = Sample(pair.left, {w, w}, left_rect);
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(tmpl, mean, stddev);
+  if (stddev[0] < options.min_window_stddev) {
+    out.status = SubpixelStatus::kLowTexture;
+    return out;
+  }
+
+  // ZNCC at whole-pixel shifts k of the disparity: one strip, a column range per shift. A larger
+  // disparity samples further left, so shift k starts at column s - k.
+  const cv::Mat strip = Sample(pair.right, {w + 2 * s, w}, {x_right, left_rect.y});
+  std::vector<double> score(2 * s + 1);
+  int best = 0;
+  for (int k = -s; k <= s; ++k) {
+    score[k + s] = Zncc(tmpl, strip.colRange(s - k, s - k + w));
+    if (score[k + s] > score[best]) best = k + s;
+  }
+  if (best == 0 || best == 2 * s) {
+    out.status = SubpixelStatus::kPeakAtBorder;
+    out.zncc = score[best];
+    return out;
+  }
+  const double c_minus = score[best - 1], c0 = score[best], c_plus = score[best + 1];
+  const double curvature = c_minus - 2 * c0 + c_plus;
+  const double offset = curvature < 0 ? 0.5 * (c_minus - c_plus) / curvature : 0.0;
+  const double d_peak = disparity_px + (best - s) + offset;
+  double d = d_peak;
+
+  // Residual vertical misalignment of the rectified pair (calibration error) turns into a
+  // disparity error along oblique texture, so Lucas-Kanade may also shift the window vertically.
+  const bool vertical = options.estimate_vertical_offset;
+  double dy = 0;
+  auto diverged = [&](double d_now, double dy_now) {
+    return std::abs(d_now - d_peak) > 1.0 || std::abs(dy_now) > options.max_vertical_offset_px;
+  };
+  if (options.method == SubpixelMethod::kLucasKanade) {
+    // Solve I_right(x - d - delta, y + dy + eps) = a * T + b for (delta, eps, a, b), linearised:
+    // I_right(x - d, y + dy) = delta * I_x - eps * I_y + a * T + b.
+    for (int it = 0; it < options.max_iterations; ++it) {
+      const cv::Mat p = Sample(pair.right, {w + 2, w + 2}, {left_rect.x - d, left_rect.y + dy});
+      Eigen::Matrix4d H = Eigen::Matrix4d::Zero();
+      Eigen::Vector4d g = Eigen::Vector4d::Zero();
+      for (int y = 0; y < w; ++y) {
+        const double* up = p.ptr<double>(y);
+        const double* row = p.ptr<double>(y + 1);
+        const double* down = p.ptr<double>(y + 2);
+        const double* t = tmpl.ptr<double>(y);
+        for (int x = 0; x < w; ++x) {
+          const double ix = 0.5 * (row[x + 2] - row[x]);
+          const double iy = vertical ? 0.5 * (down[x + 1] - up[x + 1]) : 0.0;
+          const Eigen::Vector4d a(ix, -iy, t[x], 1.0);
+          H += a * a.transpose();
+          g += a * row[x + 1];
+        }
+      }
+      if (!vertical) H(1, 1) = 1.0;  // pins eps to 0
+      const Eigen::Vector4d theta = H.ldlt().solve(g);
+      if (!theta.allFinite()) break;
+      d += theta[0];
+      dy += theta[1];
+      if (diverged(d, dy)) {
+        out.status = SubpixelStatus::kDiverged;
+        out.disparity_px = d;
+        return out;
+      }
+      if (std::abs(theta[0]) < options.step_tolerance_px) break;
+    }
+  }
+  cv::Mat warped;
+  if (options.method == SubpixelMethod::kAffineLucasKanade) {
+    // The disparity varies over a slanted surface: d(u, v) = d + gx * u + gy * v at window offset
+    // (u, v). Solve I_right(x - d(u, v)) = a * T + b for the increments of (d, gx, gy) and a, b.
+    double gx = 0, gy = 0;
+    warped.create(w, w, CV_64F);
+    cv::Mat grad_x(w, w, CV_64F), grad_y(w, w, CV_64F);
+    for (int it = 0; it <= options.max_iterations; ++it) {
+      for (int v = -r; v <= r; ++v) {
+        for (int u = -r; u <= r; ++u) {
+          const double xs = left_rect.x + u - (d + gx * u + gy * v);
+          if (!SampleWithGradient(
+                  pair.right, xs, left_rect.y + v + dy, &warped.at<double>(v + r, u + r),
+                  &grad_x.at<double>(v + r, u + r), &grad_y.at<double>(v + r, u + r))) {
+            out.status = SubpixelStatus::kOutOfImage;
+            return out;
+          }
+        }
+      }
+      if (it == options.max_iterations) break;  // the last pass only samples the final warp
+      using Vector6d = Eigen::Matrix<double, 6, 1>;
+      Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+      Vector6d g = Vector6d::Zero();
+      for (int v = -r; v <= r; ++v) {
+        for (int u = -r; u <= r; ++u) {
+          const double ix = grad_x.at<double>(v + r, u + r);
+          const double iy = vertical ? grad_y.at<double>(v + r, u + r) : 0.0;
+          Vector6d a;
+          a << ix, ix * u, ix * v, -iy, tmpl.at<double>(v + r, u + r), 1.0;
+          H += a * a.transpose();
+          g += a * warped.at<double>(v + r, u + r);
+        }
+      }
+      if (!vertical) H(3, 3) = 1.0;  // pins the vertical offset
+      const Vector6d theta = H.ldlt().solve(g);
+      if (!theta.allFinite()) break;
+      d += theta[0];
+      gx += theta[1];
+      gy += theta[2];
+      dy += theta[3];
+      if (diverged(d, dy) || std::abs(gx) > options.max_disparity_gradient ||
+          std::abs(gy) > options.max_disparity_gradient) {
+        out.status = SubpixelStatus::kDiverged;
+        out.disparity_px = d;
+        return out;
+      }
+      // Converged: one more pass samples the final warp.
+      if (std::abs(theta[0]) < options.step_tolerance_px) it = options.max_iterations - 1;
+    }
+  } else {
+    warped = Sample(pair.right, {w, w}, {left_rect.x - d, left_rect.y + dy});
+  }
+  out.disparity_px = d;
+  out.vertical_offset_px = dy;
+  out.zncc = Zncc(tmpl, warped);
+  if (out.zncc >= options.min_zncc && options.check_center_window) {
+    // Near a depth edge the large window follows the surface that fills most of it, which need
+    // not be the one at the point. A small centred window must find the same disparity.
+    const int rc = options.center_window_radius_px, wc = 2 * rc + 1;
+    const cv::Mat small = Sample(pair.left, {wc, wc}, left_rect);
+    const cv::Mat small_strip =
+        Sample(pair.right, {wc + 2 * s, wc}, {left_rect.x - d, left_rect.y + dy});
+    std::vector<double> c(2 * s + 1);
+    int k_best = 0;
+    for (int k = -s; k <= s; ++k) {
+      c[k + s] = Zncc(small, small_strip.colRange(s - k, s - k + wc));
+      if (c[k + s] > c[k_best]) k_best = k + s;
+    }
+    double small_d = d + (k_best - s);
+    if (k_best > 0 && k_best < 2 * s) {
+      const double curv = c[k_best - 1] - 2 * c[k_best] + c[k_best + 1];
+      if (curv < 0) small_d += 0.5 * (c[k_best - 1] - c[k_best + 1]) / curv;
+    }
+    if (k_best == 0 || k_best == 2 * s ||
+        std::abs(small_d - d) > options.max_center_disagreement_px) {
+      out.status = SubpixelStatus::kDepthEdge;
+      return out;
+    }
+  }
+  out.status =
+      out.zncc >= options.min_zncc ? SubpixelStatus::kRefined : SubpixelStatus::kLowCorrelation;
+  return out;
+}
+
+}  // namespace reefmesh

@@ -1,0 +1,127 @@
+#pragma once
+// Sub-pixel disparity refinement of stereo matches on rectified images.
+//
+// SIFT locates a keypoint to a few tenths of a pixel independently in each image; the depth of a
+// match depends only on the disparity, so the right point is re-located against the left
+// point's window along the same rectified row: ZNCC over whole-pixel shifts around the matched
+// disparity, a parabola through the peak, then (by default) 1-D Lucas-Kanade with a gain and an
+// offset, which has no parabola "pixel locking" bias. Windows are sampled bicubically (bilinear
+// sampling biases sub-pixel shifts towards whole pixels). The left point never moves.
+
+#include <array>
+#include <opencv2/core.hpp>
+#include <span>
+
+#include "geometry/stereo_rig.h"
+#include "util/enum.h"
+#include "util/status.h"
+
+namespace reefmesh {
+
+// zncc_parabola: parabola through the ZNCC peak; lucas_kanade: then 1-D Lucas-Kanade of a
+// shifted window; affine_lucas_kanade: the disparity may vary linearly over the window (slanted
+// surfaces).
+enum class SubpixelMethod { kZnccParabola, kLucasKanade, kAffineLucasKanade };
+constexpr std::array<EnumName<SubpixelMethod>, 3> kSubpixelMethodNames{{
+    {SubpixelMethod::kZnccParabola, "zncc_parabola"},
+    {SubpixelMethod::kLucasKanade, "lucas_kanade"},
+    {SubpixelMethod::kAffineLucasKanade, "affine_lucas_kanade"},
+}};
+constexpr std::span<const EnumName<SubpixelMethod>> EnumNames(SubpixelMethod) {
+  return kSubpixelMethodNames;
+}
+
+enum class SubpixelStatus {
+  kRefined,
+  kOutOfImage,      // a window leaves the rectified image
+  kLowTexture,      // the left window is too flat for a correlation
+  kPeakAtBorder,    // best ZNCC at the end of the search range: the true peak may lie outside
+  kDiverged,        // Lucas-Kanade left its bounds (a pixel from the ZNCC peak, vertical offset)
+  kLowCorrelation,  // ZNCC at the refined disparity below min_zncc
+  kDepthEdge,       // a small centred window disagrees with the full window
+};
+constexpr std::array<EnumName<SubpixelStatus>, 7> kSubpixelStatusNames{{
+    {SubpixelStatus::kRefined, "refined"},
+    {SubpixelStatus::kOutOfImage, "out_of_image"},
+    {SubpixelStatus::kLowTexture, "low_texture"},
+    {SubpixelStatus::kPeakAtBorder, "peak_at_border"},
+    {SubpixelStatus::kDiverged, "diverged"},
+    {SubpixelStatus::kLowCorrelation, "low_correlation"},
+    {SubpixelStatus::kDepthEdge, "depth_edge"},
+}};
+constexpr std::span<const EnumName<SubpixelStatus>> EnumNames(SubpixelStatus) {
+  return kSubpixelStatusNames;
+}
+
+struct SubpixelOptions {
+  // Refine matches (needs the rectified pair).
+  bool enabled = true;
+  // Final sub-pixel step after the ZNCC search.
+  SubpixelMethod method = SubpixelMethod::kLucasKanade;
+  // Half size of the square matching window, pixels (window 2r+1).
+  int window_radius_px = 5;
+  // Whole-pixel disparity shifts searched either side of the matched disparity.
+  int search_radius_px = 2;
+  // Lowest accepted ZNCC at the refined disparity, in [-1, 1].
+  double min_zncc = 0.8;
+  // Lowest grey-level standard deviation of the left window.
+  double min_window_stddev = 1.0;
+  // Lucas-Kanade iteration limit and convergence step, pixels.
+  int max_iterations = 20;
+  double step_tolerance_px = 1e-4;
+  // Lucas-Kanade also estimates a vertical offset of the right window (residual rectification
+  // error), up to max_vertical_offset_px before the fit counts as diverged. Off by default: on
+  // the Middlebury pairs it made the depth error worse.
+  bool estimate_vertical_offset = false;
+  double max_vertical_offset_px = 1.0;
+  // Depth-edge check: the ZNCC peak of a small centred window (radius in pixels) must lie within
+  // max_center_disagreement_px of the refined disparity, else the match straddles a depth edge.
+  bool check_center_window = true;
+  int center_window_radius_px = 2;
+  double max_center_disagreement_px = 0.5;
+  // affine_lucas_kanade: largest |disparity change per pixel| before the fit counts as diverged.
+  double max_disparity_gradient = 0.5;
+
+  Status Check() const;
+  template <typename V>
+  void Visit(V& v) {
+    v("enabled", enabled);
+    v("method", method);
+    v("window_radius_px", window_radius_px);
+    v("search_radius_px", search_radius_px);
+    v("min_zncc", min_zncc);
+    v("min_window_stddev", min_window_stddev);
+    v("max_iterations", max_iterations);
+    v("step_tolerance_px", step_tolerance_px);
+    v("estimate_vertical_offset", estimate_vertical_offset);
+    v("max_vertical_offset_px", max_vertical_offset_px);
+    v("check_center_window", check_center_window);
+    v("center_window_radius_px", center_window_radius_px);
+    v("max_center_disagreement_px", max_center_disagreement_px);
+    v("max_disparity_gradient", max_disparity_gradient);
+  }
+};
+
+// A rectified grey pair, CV_32FC1, the rig's image size.
+struct RectifiedPair {
+  cv::Mat left;
+  cv::Mat right;
+};
+
+// Rectifies a grey pair (CV_8UC1, CV_16UC1 or CV_32FC1 of the calibration's image size;
+// InputError otherwise) with cv::initUndistortRectifyMap and bilinear cv::remap.
+RectifiedPair RectifyPair(const StereoRig& rig, const cv::Mat& left_gray,
+                          const cv::Mat& right_gray);
+
+struct SubpixelMatch {
+  SubpixelStatus status = SubpixelStatus::kRefined;
+  double disparity_px = 0.0;  // rectified x_left - x_right; the input disparity unless refined
+  double vertical_offset_px = 0.0;  // rectified y_right - y_left found by Lucas-Kanade
+  double zncc = 0.0;                // at the final disparity
+};
+
+// Refines the disparity of one match whose left point is `left_rect` (rectified pixels).
+SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left_rect,
+                              double disparity_px, const SubpixelOptions& options);
+
+}  // namespace reefmesh

@@ -1,1 +1,0 @@
-namespace reefmesh {}  // placeholder until the layer lands

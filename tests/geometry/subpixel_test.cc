@@ -1,0 +1,98 @@
+#include "geometry/subpixel.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "synthetic_rig.h"
+
+namespace reefmesh {
+namespace {
+
+// A smooth random texture f(x, y): a sum of sinusoids, so a shifted copy is exact.
+double Texture(double x, double y) {
+  return 128 + 40 * std::sin(0.31 * x + 0.17 * y) + 30 * std::sin(0.83 * x - 0.29 * y + 1.0) +
+         25 * std::sin(0.13 * x + 0.61 * y + 2.0) + 20 * std::sin(0.71 * x + 0.41 * y + 0.5);
+}
+
+// Rectified pair of a fronto-parallel textured plane at disparity d: right(x) = left(x + d).
+RectifiedPair ShiftedPair(double disparity_px, cv::Size size = {200, 120}) {
+  RectifiedPair p{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
+  for (int y = 0; y < size.height; ++y) {
+    for (int x = 0; x < size.width; ++x) {
+      p.left.at<float>(y, x) = static_cast<float>(Texture(x, y));
+      p.right.at<float>(y, x) = static_cast<float>(Texture(x + disparity_px, y));
+    }
+  }
+  return p;
+}
+
+TEST(SubpixelTest, RecoversSubpixelDisparityFromAWrongStart) {
+  const double d_true = 17.37;
+  const RectifiedPair pair = ShiftedPair(d_true);
+  for (const auto method : {SubpixelMethod::kZnccParabola, SubpixelMethod::kLucasKanade}) {
+    SubpixelOptions o;
+    o.method = method;
+    // Lucas-Kanade is limited by the bicubic interpolation of this texture (~0.01 px).
+    const double tolerance = method == SubpixelMethod::kLucasKanade ? 0.02 : 0.15;
+    for (const double start_error : {-1.4, -0.6, 0.3, 1.2}) {
+      for (const cv::Point2d left : {cv::Point2d(100.3, 60.7), cv::Point2d(60, 40.2)}) {
+        const SubpixelMatch m = RefineDisparity(pair, left, d_true + start_error, o);
+        ASSERT_EQ(m.status, SubpixelStatus::kRefined) << EnumToString(method);
+        EXPECT_NEAR(m.disparity_px, d_true, tolerance)
+            << EnumToString(method) << " start " << start_error;
+        EXPECT_GT(m.zncc, 0.99);
+      }
+    }
+  }
+}
+
+TEST(SubpixelTest, ToleratesGainAndOffsetBetweenViews) {
+  RectifiedPair pair = ShiftedPair(9.6);
+  pair.right = pair.right * 0.7 + 25.0;
+  const SubpixelMatch m = RefineDisparity(pair, {120.5, 50.5}, 10.3, SubpixelOptions{});
+  ASSERT_EQ(m.status, SubpixelStatus::kRefined);
+  EXPECT_NEAR(m.disparity_px, 9.6, 0.02);
+}
+
+TEST(SubpixelTest, ReportsFailures) {
+  const RectifiedPair pair = ShiftedPair(10.0);
+  const SubpixelOptions o;
+  EXPECT_EQ(RefineDisparity(pair, {3, 60}, 10, o).status, SubpixelStatus::kOutOfImage);
+  EXPECT_EQ(RefineDisparity(pair, {100, 60}, 99, o).status, SubpixelStatus::kOutOfImage);
+  EXPECT_EQ(RefineDisparity(pair, {100, 60}, 13.0, o).status, SubpixelStatus::kPeakAtBorder);
+
+  RectifiedPair flat{cv::Mat(120, 200, CV_32F, cv::Scalar(90)), cv::Mat(120, 200, CV_32F, 90.0)};
+  EXPECT_EQ(RefineDisparity(flat, {100, 60}, 10, o).status, SubpixelStatus::kLowTexture);
+
+  // Right view of an unrelated texture: whatever the peak, the correlation is poor.
+  RectifiedPair unrelated = ShiftedPair(10.0);
+  cv::randu(unrelated.right, 0, 255);
+  const SubpixelStatus s = RefineDisparity(unrelated, {100, 60}, 10, o).status;
+  EXPECT_TRUE(s == SubpixelStatus::kLowCorrelation || s == SubpixelStatus::kPeakAtBorder ||
+              s == SubpixelStatus::kDiverged)
+      << EnumToString(s);
+}
+
+TEST(SubpixelTest, RectifyPairOfAnIdealRigIsTheIdentity) {
+  StereoCalibration c;
+  c.image_width = 200;
+  c.image_height = 120;
+  c.K1 = c.K2 = cv::Matx33d(300, 0, 99.5, 0, 300, 59.5, 0, 0, 1);
+  c.T = {-0.1, 0, 0};
+  const StereoRig rig(c);
+  const RectifiedPair src = ShiftedPair(5.0);
+  cv::Mat left8, right8;
+  src.left.convertTo(left8, CV_8U);
+  src.right.convertTo(right8, CV_8U);
+  const RectifiedPair out = RectifyPair(rig, left8, right8);
+  ASSERT_EQ(out.left.type(), CV_32FC1);
+  cv::Mat left_f;
+  left8.convertTo(left_f, CV_32F);
+  EXPECT_LT(cv::norm(out.left, left_f, cv::NORM_INF), 1e-3);
+  EXPECT_THROW(RectifyPair(rig, left8, cv::Mat(10, 10, CV_8U)), InputError);
+  EXPECT_THROW(RectifyPair(rig, cv::Mat(120, 200, CV_8UC3), right8), InputError);
+}
+
+}  // namespace
+}  // namespace reefmesh
