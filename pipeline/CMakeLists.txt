@@ -7,3 +7,8 @@ target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_enhance reefmesh_io reef
 add_executable(reefmesh cli/main.cc cli/command.cc cli/enhance_cli.cc)
 set_target_properties(reefmesh PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 target_link_libraries(reefmesh PRIVATE reefmesh_pipeline CLI11::CLI11 spdlog::spdlog)
+
+# reefmesh eval (eval owner).
+target_sources(reefmesh_pipeline PRIVATE eval_command.cc)
+target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_eval)
+target_sources(reefmesh PRIVATE cli/eval_cli.cc)

@@ -26,3 +26,9 @@ set(MESH_TEST_SOURCES mesh/delaunay_surface_test.cc)
 reefmesh_test(features_test SOURCES ${FEATURES_TEST_SOURCES} DEPS reefmesh_features opencv_imgcodecs)
 reefmesh_test(geometry_test SOURCES ${GEOMETRY_TEST_SOURCES} DEPS reefmesh_geometry opencv_imgcodecs)
 reefmesh_test(mesh_test SOURCES ${MESH_TEST_SOURCES} DEPS reefmesh_mesh)
+
+# reefmesh eval (eval owner).
+reefmesh_test(dive_gt_test SOURCES io/dive_gt_test.cc DEPS reefmesh_io)
+reefmesh_test(eval_test SOURCES eval/height_surface_test.cc eval/completeness_test.cc eval/trajectory_error_test.cc eval/eval_test.cc DEPS reefmesh_pipeline reefmesh_eval)
+reefmesh_test(eval_cli_test SOURCES eval/eval_cli_test.cc DEPS reefmesh_eval nlohmann_json::nlohmann_json)
+add_dependencies(eval_cli_test reefmesh)

@@ -32,5 +32,6 @@ void AddFlagOverride(const CLI::App* cmd, const char* flag, const std::string& k
                      const std::string& value, std::vector<std::string>& sets);
 
 Command RegisterEnhanceCommand(CLI::App& app);
+Command RegisterEvalCommand(CLI::App& app);
 
 }  // namespace reefmesh

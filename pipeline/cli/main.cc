@@ -33,6 +33,7 @@ int Main(int argc, char** argv) {
   // One line per subcommand.
   std::vector<Command> commands;
   commands.push_back(RegisterEnhanceCommand(app));
+  commands.push_back(RegisterEvalCommand(app));
 
   try {
     app.parse(argc, argv);

@@ -1,3 +1,5 @@
 reefmesh_layer(io
   SOURCES image_io.cc calibration.cc ply.cc
   DEPS reefmesh_util opencv_core opencv_imgproc opencv_imgcodecs)
+# Synthetic dive ground truth and trajectories (eval owner).
+target_sources(reefmesh_io PRIVATE dive_gt.cc)
