@@ -1,30 +1,213 @@
-# reefmesh default configuration. Every option, with its default. Each section maps one to one
-# onto a stage's Options struct (named in the comment); keys left out of a file keep these
-# defaults, an unknown key is an error. Override one key on the command line with
+# reefmesh default configuration: every option with its default. Each section maps one to
+# one onto a stage's Options struct; keys left out of a file keep these defaults and an
+# unknown key is an error. Override one key on the command line with
 #   --set section.key=value     e.g. --set enhance.clahe.clip_limit=0.02
+# `reefmesh config [--config FILE] [--set ...]` prints the effective configuration.
 
-# Contrast enhancement before feature detection (EnhanceOptions, src/enhance/enhance.h).
+# Contrast enhancement of the images features are detected on.
 enhance:
-  # none | he (global histogram equalisation) | stretch | clahe
+  # Enhancement method: none, he (global histogram equalisation), stretch, clahe.
   method: clahe
-  # CLAHE with MATLAB adapthisteq semantics (ClaheOptions, src/enhance/clahe.h).
+  # CLAHE parameters (used when method is clahe).
   clahe:
-    # Target distribution of each tile's histogram: uniform | exponential | rayleigh
+    # Target distribution of each tile's histogram (MATLAB 'Distribution').
     distribution: uniform
-    # Shape parameter of the exponential and rayleigh distributions, > 0 (MATLAB Alpha)
+    # Shape parameter of the exponential and Rayleigh distributions, > 0 (MATLAB 'Alpha').
     alpha: 0.4
-    # Contrast limit in [0, 1]; 1 disables clipping (MATLAB ClipLimit). The paper's
-    # beta = M/N (1 + alpha/100 (S_max - 1)) with alpha = 100 * clip_limit, S_max = nbins.
+    # Contrast limit in [0, 1]; 1 is plain adaptive equalisation (MATLAB 'ClipLimit').
     clip_limit: 0.01
-    # Tile grid [rows, cols], each >= 2 (MATLAB NumTiles)
+    # Tile grid as [rows, cols], each >= 2 (MATLAB 'NumTiles'; cv::Size(cols, rows)).
     num_tiles: [8, 8]
-    # Histogram bins, 2 to 65536 (MATLAB NBins)
+    # Histogram bins, 2 to 65536 (MATLAB 'NBins').
     nbins: 256
-    # Output range: full (the type's range) | original (the input's [min, max])
+    # Output range: full range of the type, or the input's own [min, max] (MATLAB 'Range').
     range: full
-  # Linear contrast stretch between percentiles (StretchOptions), as imadjust(I, stretchlim(I)).
+  # Contrast stretch parameters (used when method is stretch).
   stretch:
-    # Percent of pixels saturated at the dark end
-    low_percent: 1.0
-    # Percent of pixels saturated at the bright end
-    high_percent: 1.0
+    # Share of pixels saturated at the dark end, in percent (stretchlim's default 1%).
+    low_percent: 1
+    # Share of pixels saturated at the bright end, in percent (stretchlim's default 1%).
+    high_percent: 1
+
+# Keypoint detector and descriptor.
+features:
+  # Detector and descriptor: sift (the paper), orb, akaze, brisk.
+  type: sift
+  # SIFT parameters (used when type is sift).
+  sift:
+    # Keep at most this many keypoints, the strongest by response; 0 keeps all.
+    max_features: 0
+    # Scale levels per octave (Lowe uses 3).
+    octave_layers: 3
+    # Minimum DoG contrast; larger values give fewer, stronger keypoints (> 0).
+    contrast_threshold: 0.04
+    # Maximum principal-curvature ratio; edge-like responses above it are dropped (> 0).
+    edge_threshold: 10
+    # Gaussian blur of the first octave's base image (> 0).
+    sigma: 1.6
+    # Build the first octave on a 2x upsampled image (Lowe, OpenCV's behaviour). OpenCV 4.6 always
+    # upsamples; false drops the keypoints of that octave afterwards, so it does not save time.
+    upsample: true
+    # Detect on the image scaled by 1/downscale (>= 1) and map keypoints back to full-resolution
+    # coordinates: the speed knob (SIFT time scales with the pixel count).
+    downscale: 1
+  # ORB parameters (used when type is orb).
+  orb:
+    # Keep at most this many keypoints (> 0).
+    max_features: 5000
+    # Pyramid decimation ratio between levels (> 1).
+    scale_factor: 1.2
+    # Pyramid levels (>= 1).
+    levels: 8
+    # Border in pixels where no keypoints are detected; should match patch_size (>= 0).
+    edge_threshold: 31
+    # Pyramid level that holds the input image (>= 0).
+    first_level: 0
+    # Keypoint ranking score.
+    score: harris
+    # Size of the patch the oriented BRIEF descriptor samples (>= 2).
+    patch_size: 31
+    # FAST detector threshold (>= 0).
+    fast_threshold: 20
+  # AKAZE parameters (used when type is akaze).
+  akaze:
+    # Descriptor kind.
+    descriptor: mldb
+    # MLDB descriptor length in bits, 0 = full length (486 bits); ignored for KAZE (>= 0).
+    descriptor_size: 0
+    # MLDB channels: 1 intensity, 2 + gradient x, 3 + gradient y (1 to 3).
+    descriptor_channels: 3
+    # Detector response threshold (> 0).
+    threshold: 0.001
+    # Maximum octave evolution (>= 1).
+    octaves: 4
+    # Sublevels per octave (>= 1).
+    octave_layers: 4
+    # Diffusion conductance function.
+    diffusivity: pm_g2
+  # BRISK parameters (used when type is brisk).
+  brisk:
+    # AGAST detection threshold (>= 0).
+    threshold: 30
+    # Detection octaves, 0 = single scale (>= 0).
+    octaves: 3
+    # Scale of the sampling pattern around a keypoint (> 0).
+    pattern_scale: 1
+
+# Descriptor matching.
+match:
+  # Nearest-neighbour search: brute_force (exact) or flann (approximate, faster on many features).
+  matcher: brute_force
+  # Lowe's ratio test: keep a match only if best < ratio * second-best distance.
+  ratio_test: true
+  # Ratio of the ratio test, in (0, 1]; smaller is stricter.
+  ratio: 0.8
+  # Mutual check: keep left i -> right j only if j's nearest left neighbour is i.
+  cross_check: true
+  # FLANN k-d forest size for float descriptors (>= 1).
+  flann_trees: 4
+  # FLANN leaves visited per query; more is more exact and slower (>= 1).
+  flann_checks: 64
+  # FLANN LSH hash tables for binary descriptors (>= 1).
+  lsh_tables: 6
+  # FLANN LSH hash key length in bits (1 to 32).
+  lsh_key_size: 12
+  # FLANN LSH multi-probe level; 0 is plain LSH (>= 0).
+  lsh_multi_probe: 1
+
+# The paper's rule: drop matches whose distance exceeds the mean.
+outlier_rule:
+  # Which distance the mean rule uses: off, descriptor (DMatch distance), pixel (displacement).
+  distance: descriptor
+
+# Geometric filters (calibrated) or fundamental-matrix RANSAC (uncalibrated).
+filters:
+  # Distance to the epipolar line: |y_left - y_right| in rectified pixels.
+  use_epipolar: true
+  max_epipolar_distance_px: 1
+  # Disparity x_left - x_right in rectified pixels.
+  use_disparity_range: true
+  min_disparity_px: 0
+  max_disparity_px: 1000
+  # Linear triangulation in front of both cameras.
+  use_positive_depth: true
+  # Depth (z in the left camera) of the linear triangulation, metres.
+  use_depth_range: true
+  min_depth_m: 0.1
+  max_depth_m: 30
+  # Reprojection error of the linear triangulation, the worse of both views, original pixels.
+  use_reprojection: true
+  max_reprojection_error_px: 2
+  # Uncalibrated pairs: RANSAC on the fundamental matrix; distance to the epipolar line (pixels),
+  # confidence and iteration limit.
+  fundamental_threshold_px: 1
+  fundamental_confidence: 0.999
+  fundamental_max_iterations: 2000
+  # Least-squares refits of F on the inliers after RANSAC, each followed by re-classification.
+  fundamental_refits: 2
+  # Sub-pixel disparity refinement, last stage (needs the rectified pair).
+  subpixel:
+    # Refine matches (needs the rectified pair).
+    enabled: true
+    # Final sub-pixel step after the ZNCC search.
+    method: lucas_kanade
+    # Half size of the square matching window, pixels (window 2r+1).
+    window_radius_px: 5
+    # Whole-pixel disparity shifts searched either side of the matched disparity.
+    search_radius_px: 2
+    # Lowest accepted ZNCC at the refined disparity, in [-1, 1].
+    min_zncc: 0.8
+    # Lowest grey-level standard deviation of the left window.
+    min_window_stddev: 1
+    # Lucas-Kanade iteration limit and convergence step, pixels.
+    max_iterations: 20
+    step_tolerance_px: 0.0001
+    # Lucas-Kanade also estimates a vertical offset of the right window (residual rectification
+    # error), up to max_vertical_offset_px before the fit counts as diverged. Off by default: on
+    # the Middlebury pairs it made the depth error worse.
+    estimate_vertical_offset: false
+    max_vertical_offset_px: 1
+    # Depth-edge check: the ZNCC peak of a small centred window (radius in pixels) must lie within
+    # max_center_disagreement_px of the refined disparity, else the match straddles a depth edge.
+    check_center_window: true
+    center_window_radius_px: 2
+    max_center_disagreement_px: 0.5
+    # affine_lucas_kanade: largest |disparity change per pixel| before the fit counts as diverged.
+    max_disparity_gradient: 0.5
+
+# Stereo rectification and point undistortion.
+rectification:
+  # cv::stereoRectify free scaling: 0 keeps only valid pixels, 1 keeps every source pixel, -1 is
+  # OpenCV's default (no scaling).
+  alpha: -1
+  # Iteration limit of the iterative point undistortion; OpenCV's default of 5 is too few for
+  # strong lens distortion.
+  undistort_max_iterations: 100
+  # Stop the undistortion iterations when the reprojected point is this close (pixels).
+  undistort_tolerance_px: 1e-10
+
+# Triangulation and per-point acceptance.
+triangulate:
+  # Refine the linear solution by Gauss-Newton on the reprojection errors of both views.
+  refine: true
+  # Gauss-Newton iteration limit, >= 1.
+  max_iterations: 10
+  # Gauss-Newton stops when a step moves the point by less than this fraction of its depth.
+  relative_step_tolerance: 1e-12
+  # Largest accepted depth (z in the left camera), metres.
+  max_depth_m: 50
+  # Smallest accepted angle between the two viewing rays at the point, degrees.
+  min_parallax_deg: 0.1
+  # Largest accepted reprojection error (the worse of the two views), original pixels.
+  max_reprojection_error_px: 2
+
+# 2.5D Delaunay surface.
+mesh:
+  # Drop a triangle whose longest 3D edge exceeds this, metres; 0 disables.
+  max_edge_m: 0
+  # Drop a triangle whose longest 3D edge exceeds this fraction of its mean vertex depth; 0
+  # disables.
+  max_edge_relative_to_depth: 0.1
+  # Drop a triangle whose normal makes more than this angle with the ray from the left camera to
+  # its centroid, degrees in (0, 90]; 90 disables (degenerate triangles are still dropped).
+  max_view_angle_deg: 80

@@ -4,8 +4,6 @@
 
 namespace reefmesh {
 
-Status Config::Check() const { return enhance.Check().WithPrefix("enhance."); }
-
 YAML::Node LoadConfigTree(const std::string& config_path, const std::vector<std::string>& overrides) {
   YAML::Node root(YAML::NodeType::Map);
   if (!config_path.empty()) {

@@ -7,20 +7,20 @@
 
 #include <nlohmann/json.hpp>
 
-#include "enhance/enhance.h"
+#include "reconstruct/pair_reconstruction.h"
 #include "util/options_io.h"
 #include "util/status.h"
 
 namespace reefmesh {
 
 struct Config {
-  // Contrast enhancement before feature detection.
-  EnhanceOptions enhance;
+  // The per-pair stages; their sections (enhance, features, match, ...) sit at the top level.
+  PairOptions pair;
 
-  Status Check() const;
+  Status Check() const { return pair.Check(); }
   template <typename V>
   void Visit(V& v) {
-    v("enhance", enhance);
+    pair.Visit(v);
   }
 };
 

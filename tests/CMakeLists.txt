@@ -27,6 +27,12 @@ reefmesh_test(features_test SOURCES ${FEATURES_TEST_SOURCES} DEPS reefmesh_featu
 reefmesh_test(geometry_test SOURCES ${GEOMETRY_TEST_SOURCES} DEPS reefmesh_geometry opencv_imgcodecs)
 reefmesh_test(mesh_test SOURCES ${MESH_TEST_SOURCES} DEPS reefmesh_mesh)
 
+reefmesh_test(reconstruct_test SOURCES reconstruct/pair_reconstruction_test.cc DEPS reefmesh_reconstruct opencv_imgcodecs)
+
+# reefmesh pair, end to end.
+reefmesh_test(pair_cli_test SOURCES cli/pair_cli_test.cc DEPS reefmesh_io opencv_imgcodecs nlohmann_json::nlohmann_json)
+add_dependencies(pair_cli_test reefmesh)
+
 # reefmesh eval (eval owner).
 reefmesh_test(dive_gt_test SOURCES io/dive_gt_test.cc DEPS reefmesh_io)
 reefmesh_test(eval_test SOURCES eval/height_surface_test.cc eval/completeness_test.cc eval/trajectory_error_test.cc eval/eval_test.cc DEPS reefmesh_pipeline reefmesh_eval)

@@ -33,5 +33,7 @@ void AddFlagOverride(const CLI::App* cmd, const char* flag, const std::string& k
 
 Command RegisterEnhanceCommand(CLI::App& app);
 Command RegisterEvalCommand(CLI::App& app);
+Command RegisterPairCommand(CLI::App& app);
+Command RegisterConfigCommand(CLI::App& app);
 
 }  // namespace reefmesh

@@ -34,6 +34,8 @@ int Main(int argc, char** argv) {
   std::vector<Command> commands;
   commands.push_back(RegisterEnhanceCommand(app));
   commands.push_back(RegisterEvalCommand(app));
+  commands.push_back(RegisterPairCommand(app));
+  commands.push_back(RegisterConfigCommand(app));
 
   try {
     app.parse(argc, argv);

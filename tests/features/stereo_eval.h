@@ -2,6 +2,7 @@
 // Test support (not a test): the Middlebury pairs and FLSea pair in tests/data, and scoring of
 // matches against Middlebury's ground-truth left disparity.
 
+#include <algorithm>
 #include <cmath>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -50,6 +51,25 @@ inline cv::Mat LoadDisparity(const StereoPair& pair) {
   cv::Mat d;
   if (!raw.empty()) raw.convertTo(d, CV_64F, 1.0 / pair.disparity_scale);
   return d;
+}
+
+// Ground-truth disparity at a sub-pixel position: bilinear where the four neighbours are known
+// and agree within a pixel (no depth edge), else the nearest pixel; 0 when unknown. Whole-pixel
+// ground truth (Tsukuba) is read at the nearest pixel only.
+inline double GroundTruthDisparity(const cv::Mat& gt, const cv::Point2d& p, bool whole_pixels) {
+  const int xn = static_cast<int>(std::lround(p.x)), yn = static_cast<int>(std::lround(p.y));
+  if (gt.empty() || xn < 0 || yn < 0 || xn >= gt.cols || yn >= gt.rows) return 0;
+  const double nearest = gt.at<double>(yn, xn);
+  if (whole_pixels || nearest <= 0) return nearest;
+  const int x0 = static_cast<int>(std::floor(p.x)), y0 = static_cast<int>(std::floor(p.y));
+  if (x0 < 0 || y0 < 0 || x0 + 1 >= gt.cols || y0 + 1 >= gt.rows) return nearest;
+  const double a = gt.at<double>(y0, x0), b = gt.at<double>(y0, x0 + 1);
+  const double c = gt.at<double>(y0 + 1, x0), d = gt.at<double>(y0 + 1, x0 + 1);
+  if (std::min({a, b, c, d}) <= 0 || std::max({a, b, c, d}) - std::min({a, b, c, d}) > 1.0) {
+    return nearest;
+  }
+  const double fx = p.x - x0, fy = p.y - y0;
+  return (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy;
 }
 
 struct Score {

@@ -45,12 +45,12 @@ TEST(ConfigTest, SetOverridesFileAndFileOverridesDefaults) {
   const std::string path = WriteTemp("a.yaml", "enhance:\n  clahe:\n    alpha: 0.7\n    nbins: 128\n");
   const Config c = LoadConfig(path, {"enhance.clahe.nbins=64", "enhance.method=he",
                                      "enhance.clahe.num_tiles=[4, 6]"});
-  EXPECT_DOUBLE_EQ(c.enhance.clahe.alpha, 0.7);
-  EXPECT_EQ(c.enhance.clahe.nbins, 64);
-  EXPECT_EQ(c.enhance.method, EnhanceMethod::kHistEq);
-  EXPECT_EQ(c.enhance.clahe.num_tiles[0], 4);
-  EXPECT_EQ(c.enhance.clahe.num_tiles[1], 6);
-  EXPECT_DOUBLE_EQ(c.enhance.clahe.clip_limit, 0.01);
+  EXPECT_DOUBLE_EQ(c.pair.enhance.clahe.alpha, 0.7);
+  EXPECT_EQ(c.pair.enhance.clahe.nbins, 64);
+  EXPECT_EQ(c.pair.enhance.method, EnhanceMethod::kHistEq);
+  EXPECT_EQ(c.pair.enhance.clahe.num_tiles[0], 4);
+  EXPECT_EQ(c.pair.enhance.clahe.num_tiles[1], 6);
+  EXPECT_DOUBLE_EQ(c.pair.enhance.clahe.clip_limit, 0.01);
 }
 
 void ExpectInputError(const std::function<void()>& f, const std::string& needle) {

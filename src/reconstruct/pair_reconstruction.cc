@@ -1,0 +1,142 @@
+#include "reconstruct/pair_reconstruction.h"
+
+#include <chrono>
+
+#include <opencv2/imgproc.hpp>
+
+namespace reefmesh {
+namespace {
+
+class StageTimer {
+ public:
+  StageTimer() : start_(std::chrono::steady_clock::now()) {}
+  double ElapsedMs() const {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_)
+        .count();
+  }
+
+ private:
+  std::chrono::steady_clock::time_point start_;
+};
+
+std::string SizeText(const cv::Size& s) { return std::to_string(s.width) + "x" + std::to_string(s.height); }
+
+cv::Vec3b ColorAt(const cv::Mat& image, const cv::Point2d& p) {
+  const int x = std::clamp(static_cast<int>(std::lround(p.x)), 0, image.cols - 1);
+  const int y = std::clamp(static_cast<int>(std::lround(p.y)), 0, image.rows - 1);
+  const double scale = image.depth() == CV_16U ? 1.0 / 257.0 : 1.0;
+  auto to8 = [&](double v) { return cv::saturate_cast<uint8_t>(v * scale); };
+  if (image.channels() == 1) {
+    const double g = image.depth() == CV_16U ? image.at<uint16_t>(y, x) : image.at<uint8_t>(y, x);
+    return {to8(g), to8(g), to8(g)};
+  }
+  if (image.depth() == CV_16U) {
+    const cv::Vec3w c = image.at<cv::Vec3w>(y, x);
+    return {to8(c[0]), to8(c[1]), to8(c[2])};
+  }
+  return image.at<cv::Vec3b>(y, x);
+}
+
+}  // namespace
+
+Status PairOptions::Check() const {
+  const std::pair<const char*, Status> checks[] = {
+      {"enhance.", enhance.Check()},        {"features.", features.Check()},
+      {"match.", match.Check()},            {"outlier_rule.", outlier_rule.Check()},
+      {"filters.", filters.Check()},        {"rectification.", rectification.Check()},
+      {"triangulate.", triangulate.Check()}, {"mesh.", mesh.Check()},
+  };
+  for (const auto& [prefix, status] : checks) {
+    if (!status.ok()) return status.WithPrefix(prefix);
+  }
+  return Status::Ok();
+}
+
+cv::Mat ToGray8(const cv::Mat& image) {
+  cv::Mat gray = image;
+  if (image.channels() == 3) cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
+  if (gray.depth() == CV_16U) gray.convertTo(gray, CV_8U, 1.0 / 257.0);
+  if (gray.depth() == CV_32F || gray.depth() == CV_64F) gray.convertTo(gray, CV_8U, 255.0);
+  return gray;
+}
+
+PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
+                           const StereoCalibration* calibration, const PairOptions& options) {
+  options.Check().ThrowIfInvalid();
+  if (left.empty() || right.empty()) throw InputError("stereo pair: an image is empty");
+  if (left.size() != right.size()) {
+    throw InputError("stereo pair: left image is " + SizeText(left.size()) + " but right image is " +
+                     SizeText(right.size()));
+  }
+  if (calibration != nullptr) {
+    const cv::Size calib_size(calibration->image_width, calibration->image_height);
+    if (left.size() != calib_size) {
+      throw InputError("stereo pair: images are " + SizeText(left.size()) +
+                       " but the calibration is for " + SizeText(calib_size));
+    }
+  }
+  PairResult r;
+
+  StageTimer t_enhance;
+  const cv::Mat left_gray = ToGray8(left), right_gray = ToGray8(right);
+  const cv::Mat left_enh = Enhance(left_gray, options.enhance);
+  const cv::Mat right_enh = Enhance(right_gray, options.enhance);
+  r.timings.enhance_ms = t_enhance.ElapsedMs();
+
+  StageTimer t_detect;
+  r.left = DetectFeatures(left_enh, options.features);
+  r.right = DetectFeatures(right_enh, options.features);
+  r.timings.detect_ms = t_detect.ElapsedMs();
+
+  StageTimer t_match;
+  r.matching = MatchFeatures(r.left, r.right, options.match);
+  r.outlier_rule =
+      ApplyOutlierRule(r.matching.matches, r.left.keypoints, r.right.keypoints, options.outlier_rule);
+  r.timings.match_ms = t_match.ElapsedMs();
+
+  StageTimer t_filter;
+  std::vector<cv::Point2d> left_px, right_px;
+  for (size_t i = 0; i < r.matching.matches.size(); ++i) {
+    if (!r.outlier_rule.keep[i]) continue;
+    const cv::DMatch& m = r.matching.matches[i];
+    r.filtered_match.push_back(static_cast<int>(i));
+    left_px.emplace_back(r.left.keypoints[m.queryIdx].pt);
+    right_px.emplace_back(r.right.keypoints[m.trainIdx].pt);
+  }
+  if (calibration == nullptr) {
+    r.filters = FilterMatchesUncalibrated(left_px, right_px, options.filters);
+    r.timings.filter_ms = t_filter.ElapsedMs();
+    r.status = r.filters.num_kept() > 0 ? PairStatus::kUncalibrated : PairStatus::kNoMatches;
+    return r;
+  }
+  const StereoRig rig(*calibration, options.rectification);
+  RectifiedPair rectified;
+  if (options.filters.subpixel.enabled) rectified = RectifyPair(rig, left_gray, right_gray);
+  r.filters = FilterMatches(rig, left_px, right_px, options.filters,
+                            options.filters.subpixel.enabled ? &rectified : nullptr);
+  r.timings.filter_ms = t_filter.ElapsedMs();
+
+  StageTimer t_tri;
+  for (int k : r.filters.kept_indices()) {
+    r.triangulated_match.push_back(r.filtered_match[k]);
+    r.left_px.push_back(r.filters.left_px[k]);
+    r.right_px.push_back(r.filters.right_px[k]);
+  }
+  r.triangulation = Triangulate(rig, r.left_px, r.right_px, options.triangulate);
+  r.colors.reserve(r.left_px.size());
+  for (const cv::Point2d& p : r.left_px) r.colors.push_back(ColorAt(left, p));
+  r.timings.triangulate_ms = t_tri.ElapsedMs();
+
+  StageTimer t_mesh;
+  if (r.num_valid_points() >= 3) r.mesh = BuildDelaunaySurface(r.left_px, r.triangulation, options.mesh);
+  r.timings.mesh_ms = t_mesh.ElapsedMs();
+
+  if (r.left_px.empty()) {
+    r.status = PairStatus::kNoMatches;
+  } else {
+    r.status = r.num_valid_points() > 0 ? PairStatus::kOk : PairStatus::kNoValidPoints;
+  }
+  return r;
+}
+
+}  // namespace reefmesh

@@ -1,0 +1,110 @@
+#pragma once
+// The paper's method on one stereo pair, end to end: enhancement, features, matching, the
+// paper's mean-distance rule, geometric filters with sub-pixel refinement, triangulation and the
+// 2.5D Delaunay surface. No I/O and no threads: `reefmesh pair`, the study and the whole-dive
+// flow graph all call ReconstructPair.
+
+#include <array>
+#include <span>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "enhance/enhance.h"
+#include "features/detect.h"
+#include "features/match.h"
+#include "features/outlier_rule.h"
+#include "geometry/match_filter.h"
+#include "geometry/stereo_rig.h"
+#include "geometry/triangulation.h"
+#include "io/calibration.h"
+#include "mesh/delaunay_surface.h"
+#include "util/enum.h"
+
+namespace reefmesh {
+
+// Every per-pair stage's options. The configuration file has one section per field.
+struct PairOptions {
+  // Contrast enhancement of the images features are detected on.
+  EnhanceOptions enhance;
+  // Keypoint detector and descriptor.
+  FeatureOptions features;
+  // Descriptor matching.
+  MatchOptions match;
+  // The paper's rule: drop matches whose distance exceeds the mean.
+  OutlierRuleOptions outlier_rule;
+  // Geometric filters (calibrated) or fundamental-matrix RANSAC (uncalibrated).
+  GeometricFilterOptions filters;
+  // Stereo rectification and point undistortion.
+  RectificationOptions rectification;
+  // Triangulation and per-point acceptance.
+  TriangulationOptions triangulate;
+  // 2.5D Delaunay surface.
+  MeshOptions mesh;
+
+  Status Check() const;
+  template <typename V>
+  void Visit(V& v) {
+    v("enhance", enhance);
+    v("features", features);
+    v("match", match);
+    v("outlier_rule", outlier_rule);
+    v("filters", filters);
+    v("rectification", rectification);
+    v("triangulate", triangulate);
+    v("mesh", mesh);
+  }
+};
+
+// Outcome of one pair.
+enum class PairStatus {
+  kOk,             // metric points (and a surface) were made
+  kUncalibrated,   // no calibration: matches only, no metric output
+  kNoMatches,      // no match survived matching and filtering
+  kNoValidPoints,  // matches survived but no triangulated point is valid
+};
+constexpr std::array<EnumName<PairStatus>, 4> kPairStatusNames{{
+    {PairStatus::kOk, "ok"},
+    {PairStatus::kUncalibrated, "uncalibrated"},
+    {PairStatus::kNoMatches, "no_matches"},
+    {PairStatus::kNoValidPoints, "no_valid_points"},
+}};
+constexpr std::span<const EnumName<PairStatus>> EnumNames(PairStatus) { return kPairStatusNames; }
+
+// Wall time per stage, milliseconds.
+struct PairTimings {
+  double enhance_ms = 0, detect_ms = 0, match_ms = 0, filter_ms = 0, triangulate_ms = 0,
+         mesh_ms = 0;
+};
+
+struct PairResult {
+  PairStatus status = PairStatus::kNoMatches;
+  Features left, right;
+  MatchResult matching;                // after ratio test / cross check
+  OutlierRuleResult outlier_rule;      // the paper's rule over matching.matches
+  std::vector<int> filtered_match;     // index into matching.matches of each filter input
+  GeometricFilterResult filters;       // over the rule's survivors
+  std::vector<int> triangulated_match; // index into matching.matches of each triangulated point
+  std::vector<cv::Point2d> left_px;    // left image position of each triangulated point
+  std::vector<cv::Point2d> right_px;   // right image position (refined) of each point
+  TriangulationResult triangulation;   // one per filter survivor
+  std::vector<cv::Vec3b> colors;       // BGR colour of each point, from the original left image
+  SurfaceMesh mesh;                    // faces index the triangulated points
+  PairTimings timings;
+
+  int num_valid_points() const { return triangulation.count(PointStatus::kValid); }
+};
+
+// Reconstructs one pair. `left` and `right` are the original images (grey or BGR, 8 or 16 bit);
+// features are detected on their enhanced grey versions, colours come from the original left.
+// With `calibration` null only matching, the paper's rule and F-RANSAC run. Throws InputError
+// when the images differ in size from each other or from the calibration (naming both sizes),
+// or for options that fail Check().
+PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
+                           const StereoCalibration* calibration, const PairOptions& options);
+
+// Grey 8-bit version of an enhanced image, as the detectors take it.
+cv::Mat ToGray8(const cv::Mat& image);
+
+}  // namespace reefmesh
