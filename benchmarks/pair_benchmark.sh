@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Wall time of `reefmesh pair` on the 1280x720 FLSea pair (reading images to writing outputs),
+# with the per-stage times from stats.json, for SIFT at full resolution and detection downscaled.
+# Usage: benchmarks/pair_benchmark.sh [path/to/reefmesh]   (run on an idle machine)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BIN=${1:-build/bin/reefmesh}
+DATA=tests/data/flsea
+OUT=$(mktemp -d)
+trap 'rm -rf "$OUT"' EXIT
+for setting in "downscale=1" "downscale=1.5" "downscale=2"; do
+  for threads in 1 2; do
+    start=$(date +%s.%N)
+    OPENCV_FOR_THREADS_NUM=$threads "$BIN" pair --left $DATA/flsea_01_000006_left.png \
+      --right $DATA/flsea_01_000006_right.png --out "$OUT/p" --set features.sift.$setting 2>/dev/null || true
+    end=$(date +%s.%N)
+    python3 - "$OUT/p/stats.json" "$setting" "$threads" "$start" "$end" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+t = s["time_ms"]
+print(f"sift.{sys.argv[2]:14s} threads {sys.argv[3]}  wall {float(sys.argv[5]) - float(sys.argv[4]):.3f} s  "
+      + "  ".join(f"{k} {v:.0f} ms" for k, v in t.items())
+      + f"  matches {s['matches']['matched']} kept {s['matches']['after_filters']}")
+PY
+  done
+done
