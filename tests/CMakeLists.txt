@@ -38,3 +38,6 @@ reefmesh_test(dive_gt_test SOURCES io/dive_gt_test.cc DEPS reefmesh_io)
 reefmesh_test(eval_test SOURCES eval/height_surface_test.cc eval/completeness_test.cc eval/trajectory_error_test.cc eval/eval_test.cc DEPS reefmesh_pipeline reefmesh_eval)
 reefmesh_test(eval_cli_test SOURCES eval/eval_cli_test.cc DEPS reefmesh_eval nlohmann_json::nlohmann_json)
 add_dependencies(eval_cli_test reefmesh)
+
+# Pair selection (select owner).
+reefmesh_test(select_test SOURCES select/pair_selector_test.cc DEPS reefmesh_select opencv_imgproc)

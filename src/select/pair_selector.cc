@@ -1,0 +1,450 @@
+#include "select/pair_selector.h"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+#include <string>
+
+#include "util/check.h"
+
+namespace reefmesh {
+namespace {
+
+double MeanAbsDifference(const cv::Mat& a, const cv::Mat& b) {
+  return cv::norm(a, b, cv::NORM_L1) / static_cast<double>(a.total());
+}
+
+double Ratio(double score, double level) {
+  if (level > 0) return score / level;
+  return score > 0 ? 1.0 : 0.0;
+}
+
+cv::Size FlowWindow(const SelectOptions& o) { return {o.flow_window_px, o.flow_window_px}; }
+
+void ValidateImage(const cv::Mat& image, const char* name, int64_t left_frame) {
+  if (image.empty() || image.type() != CV_8UC1) {
+    throw InputError("select: frame " + std::to_string(left_frame) + ": " + name +
+                     " must be a non-empty CV_8UC1 image");
+  }
+}
+
+}  // namespace
+
+Status SelectOptions::Check() const {
+  Status s = FirstError({
+      CheckRange("analysis_width_px", analysis_width_px, 16, 8192),
+      CheckRange("target_overlap", target_overlap, 0.0, 1.0),
+      CheckRange("window_overlap_margin", window_overlap_margin, 0.0, 1.0),
+      CheckAtLeast("max_window_frames", max_window_frames, 1),
+      CheckRange("blur_ratio", blur_ratio, 0.0, 1.0),
+      CheckPositive("running_level_s", running_level_s),
+      CheckRange("blurred_level_weight", blurred_level_weight, 0.0, 1.0),
+      CheckRange("black_level", black_level, 0.0, 255.0),
+      CheckRange("frozen_diff", frozen_diff, 0.0, 255.0),
+      CheckAtLeast("max_track_points", max_track_points, 4),
+      CheckRange("corner_quality", corner_quality, 1e-6, 1.0),
+      CheckRange("corner_min_distance_px", corner_min_distance_px, 0.0, 1000.0),
+      CheckRange("flow_window_px", flow_window_px, 3, 255),
+      CheckRange("flow_pyramid_levels", flow_pyramid_levels, 0, 8),
+      CheckPositive("forward_backward_px", forward_backward_px),
+      CheckPositive("ransac_threshold_px", ransac_threshold_px),
+      CheckAtLeast("min_tracked_points", min_tracked_points, 4),
+  });
+  if (!s.ok()) return s;
+  if (!(target_overlap - window_overlap_margin > 0) ||
+      !(target_overlap + window_overlap_margin <= 1)) {
+    return Status::Invalid("window_overlap_margin = " + FormatValue(window_overlap_margin) +
+                           ": target_overlap +- margin must lie in (0, 1] (target_overlap = " +
+                           FormatValue(target_overlap) + ")");
+  }
+  if (laplacian_ksize != 1 && laplacian_ksize != 3 && laplacian_ksize != 5 &&
+      laplacian_ksize != 7) {
+    return Status::Invalid("laplacian_ksize = " + FormatValue(laplacian_ksize) +
+                           ": must be 1, 3, 5 or 7");
+  }
+  if (flow_window_px % 2 == 0) {
+    return Status::Invalid("flow_window_px = " + FormatValue(flow_window_px) + ": must be odd");
+  }
+  if (min_tracked_points > max_track_points) {
+    return Status::Invalid("min_tracked_points = " + FormatValue(min_tracked_points) +
+                           ": must be <= max_track_points (" + FormatValue(max_track_points) + ")");
+  }
+  return Status::Ok();
+}
+
+cv::Mat PrepareAnalysisImage(const cv::Mat& bgr_or_gray, const SelectOptions& options) {
+  if (bgr_or_gray.empty() || bgr_or_gray.depth() != CV_8U) {
+    throw InputError("select: analysis input must be a non-empty 8-bit image");
+  }
+  cv::Mat gray;
+  switch (bgr_or_gray.channels()) {
+    case 1:
+      gray = bgr_or_gray;
+      break;
+    case 3:
+      cv::cvtColor(bgr_or_gray, gray, cv::COLOR_BGR2GRAY);
+      break;
+    case 4:
+      cv::cvtColor(bgr_or_gray, gray, cv::COLOR_BGRA2GRAY);
+      break;
+    default:
+      throw InputError("select: analysis input must have 1, 3 or 4 channels, not " +
+                       std::to_string(bgr_or_gray.channels()));
+  }
+  const int width = options.analysis_width_px;
+  const int height = std::max(
+      1, static_cast<int>(std::lround(static_cast<double>(gray.rows) * width / gray.cols)));
+  if (gray.cols == width && gray.rows == height) return gray.clone();
+  cv::Mat small;
+  // Area averaging when shrinking avoids aliasing, which would read as sharpness.
+  cv::resize(gray, small, cv::Size(width, height), 0, 0,
+             width < gray.cols ? cv::INTER_AREA : cv::INTER_LINEAR);
+  return small;
+}
+
+double LaplacianVariance(const cv::Mat& gray, int laplacian_ksize) {
+  cv::Mat laplacian;
+  cv::Laplacian(gray, laplacian, CV_64F, laplacian_ksize);
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(laplacian, mean, stddev);
+  return stddev[0] * stddev[0];
+}
+
+double WarpedRectangleOverlap(const cv::Matx33d& a_to_b, cv::Size size) {
+  const double w = size.width, h = size.height;
+  if (!(w > 0 && h > 0)) return 0;
+  const cv::Vec3d corners[4] = {{0, 0, 1}, {w, 0, 1}, {w, h, 1}, {0, h, 1}};
+  std::vector<cv::Point2f> quad;
+  for (const cv::Vec3d& c : corners) {
+    const cv::Vec3d p = a_to_b * c;
+    if (!(p[2] > 0) || !std::isfinite(p[0] / p[2]) || !std::isfinite(p[1] / p[2])) return 0;
+    quad.emplace_back(static_cast<float>(p[0] / p[2]), static_cast<float>(p[1] / p[2]));
+  }
+  if (!cv::isContourConvex(quad)) return 0;
+  // intersectConvexConvex wants both polygons with the same orientation.
+  if (cv::contourArea(quad, true) < 0) std::reverse(quad.begin(), quad.end());
+  std::vector<cv::Point2f> rect = {{0, 0},
+                                   {static_cast<float>(w), 0},
+                                   {static_cast<float>(w), static_cast<float>(h)},
+                                   {0, static_cast<float>(h)}};
+  if (cv::contourArea(rect, true) < 0) std::reverse(rect.begin(), rect.end());
+  std::vector<cv::Point2f> intersection;
+  const double area = cv::intersectConvexConvex(quad, rect, intersection, true);
+  return std::clamp(area / (w * h), 0.0, 1.0);
+}
+
+nlohmann::json SelectStats::ToJson() const {
+  nlohmann::json j;
+  j["frames"] = frames;
+  j["blurred"] = blurred;
+  j["black"] = black;
+  j["frozen"] = frozen;
+  j["selected"] = selected;
+  j["tracking_losses"] = tracking_losses;
+  nlohmann::json list = nlohmann::json::array();
+  for (const Stretch& s : stretches) {
+    list.push_back({{"first_frame", s.first_frame},
+                    {"last_frame", s.last_frame},
+                    {"flag", EnumToString(s.flag)}});
+  }
+  j["stretches"] = list;
+  return j;
+}
+
+PairSelector::PairSelector(const SelectOptions& options) : options_(options) {
+  options_.Check().WithPrefix("select.").ThrowIfInvalid();
+}
+
+void PairSelector::UpdateLevel(double* level, double sharpness, double dt_s, bool blurred) const {
+  double rate = 1.0 - std::exp(-std::max(dt_s, 0.0) / options_.running_level_s);
+  if (blurred) rate *= options_.blurred_level_weight;
+  // Geometric averaging: sharpness varies multiplicatively with contrast and scene texture.
+  const double floor = 1e-9;
+  *level = std::exp((1 - rate) * std::log(std::max(*level, floor)) +
+                    rate * std::log(std::max(sharpness, floor)));
+}
+
+FrameFlag PairSelector::Classify(const FrameObservation& obs, Selection* scores) {
+  scores->left_frame = obs.left_frame;
+  scores->time_s = obs.time_s;
+  scores->sharpness_left = LaplacianVariance(obs.left_small, options_.laplacian_ksize);
+  scores->sharpness_right = LaplacianVariance(obs.right_small, options_.laplacian_ksize);
+  const double mean_left = cv::mean(obs.left_small)[0];
+  const double mean_right = cv::mean(obs.right_small)[0];
+  if (mean_left < options_.black_level || mean_right < options_.black_level) {
+    return FrameFlag::kBlack;
+  }
+  if (have_previous_ &&
+      (MeanAbsDifference(obs.left_small, previous_left_) < options_.frozen_diff ||
+       MeanAbsDifference(obs.right_small, previous_right_) < options_.frozen_diff)) {
+    return FrameFlag::kFrozen;
+  }
+  if (!level_initialised_) {
+    level_initialised_ = true;
+    level_left_ = scores->sharpness_left;
+    level_right_ = scores->sharpness_right;
+    level_time_s_ = obs.time_s;
+  }
+  scores->relative_sharpness = std::min(Ratio(scores->sharpness_left, level_left_),
+                                        Ratio(scores->sharpness_right, level_right_));
+  const bool blurred = scores->relative_sharpness < options_.blur_ratio;
+  const double dt_s = obs.time_s - level_time_s_;
+  UpdateLevel(&level_left_, scores->sharpness_left, dt_s, blurred);
+  UpdateLevel(&level_right_, scores->sharpness_right, dt_s, blurred);
+  level_time_s_ = std::max(level_time_s_, obs.time_s);
+  return blurred ? FrameFlag::kBlurred : FrameFlag::kOk;
+}
+
+void PairSelector::UpdateStretches(int64_t left_frame, FrameFlag flag) {
+  ++stats_.frames;
+  if (flag == FrameFlag::kOk) return;
+  if (flag == FrameFlag::kBlurred) ++stats_.blurred;
+  if (flag == FrameFlag::kBlack) ++stats_.black;
+  if (flag == FrameFlag::kFrozen) ++stats_.frozen;
+  // Consecutive pushes count as consecutive frames even if the caller skips frame numbers.
+  if (stats_.frames > 1 && last_flag_ == flag && !stats_.stretches.empty()) {
+    stats_.stretches.back().last_frame = left_frame;
+  } else {
+    stats_.stretches.push_back({left_frame, left_frame, flag});
+  }
+}
+
+bool PairSelector::SeedTracker(const cv::Mat& image) {
+  reference_points_.clear();
+  cv::goodFeaturesToTrack(image, reference_points_, options_.max_track_points,
+                          options_.corner_quality, options_.corner_min_distance_px);
+  current_points_ = reference_points_;
+  tracked_image_ = image;
+  cv::buildOpticalFlowPyramid(image, tracked_pyramid_, FlowWindow(options_),
+                              options_.flow_pyramid_levels);
+  tracker_active_ = static_cast<int>(reference_points_.size()) >= options_.min_tracked_points;
+  return tracker_active_;
+}
+
+bool PairSelector::TrackInto(const cv::Mat& image) {
+  if (!tracker_active_) return false;
+  const cv::Size window = FlowWindow(options_);
+  std::vector<cv::Mat> pyramid;
+  cv::buildOpticalFlowPyramid(image, pyramid, window, options_.flow_pyramid_levels);
+  std::vector<cv::Point2f> forward, backward;
+  std::vector<uchar> status_forward, status_backward;
+  std::vector<float> error;
+  cv::calcOpticalFlowPyrLK(tracked_pyramid_, pyramid, current_points_, forward, status_forward,
+                           error, window, options_.flow_pyramid_levels);
+  cv::calcOpticalFlowPyrLK(pyramid, tracked_pyramid_, forward, backward, status_backward, error,
+                           window, options_.flow_pyramid_levels);
+  const cv::Rect2f bounds(0, 0, static_cast<float>(image.cols), static_cast<float>(image.rows));
+  size_t kept = 0;
+  for (size_t i = 0; i < current_points_.size(); ++i) {
+    const bool ok = status_forward[i] && status_backward[i] && bounds.contains(forward[i]) &&
+                    cv::norm(backward[i] - current_points_[i]) <= options_.forward_backward_px;
+    if (!ok) continue;
+    reference_points_[kept] = reference_points_[i];
+    current_points_[kept] = forward[i];
+    ++kept;
+  }
+  reference_points_.resize(kept);
+  current_points_.resize(kept);
+  tracked_image_ = image;
+  tracked_pyramid_ = std::move(pyramid);
+  tracker_active_ = static_cast<int>(kept) >= options_.min_tracked_points;
+  return tracker_active_;
+}
+
+double PairSelector::EstimateOverlap() {
+  if (!tracker_active_) return -1;
+  std::vector<uchar> inliers;
+  cv::Matx33d reference_to_current = cv::Matx33d::eye();
+  if (options_.motion_model == MotionModel::kSimilarity) {
+    const cv::Mat m = cv::estimateAffinePartial2D(reference_points_, current_points_, inliers,
+                                                  cv::RANSAC, options_.ransac_threshold_px);
+    if (m.empty()) return -1;
+    for (int r = 0; r < 2; ++r) {
+      for (int c = 0; c < 3; ++c) reference_to_current(r, c) = m.at<double>(r, c);
+    }
+  } else {
+    const cv::Mat m = cv::findHomography(reference_points_, current_points_, cv::RANSAC,
+                                         options_.ransac_threshold_px, inliers);
+    if (m.empty()) return -1;
+    reference_to_current = cv::Matx33d(m);
+  }
+  // Drop outliers (fish, particles, tracking slips) so they do not vote again.
+  size_t kept = 0;
+  for (size_t i = 0; i < inliers.size(); ++i) {
+    if (!inliers[i]) continue;
+    reference_points_[kept] = reference_points_[i];
+    current_points_[kept] = current_points_[i];
+    ++kept;
+  }
+  reference_points_.resize(kept);
+  current_points_.resize(kept);
+  if (static_cast<int>(kept) < options_.min_tracked_points) {
+    tracker_active_ = false;
+    return -1;
+  }
+  return WarpedRectangleOverlap(reference_to_current, tracked_image_.size());
+}
+
+void PairSelector::ReseedFromBuffered(size_t index) {
+  if (!SeedTracker(buffer_[index].left_small)) return;
+  for (size_t j = index + 1; j < buffer_.size(); ++j) {
+    if (buffer_[j].trackable && !TrackInto(buffer_[j].left_small)) return;
+  }
+}
+
+Selection PairSelector::Select(const Selection& candidate, double overlap, bool after_loss) {
+  Selection s = candidate;
+  s.after_tracking_loss = after_loss;
+  if (after_loss) {
+    s.overlap_prev = 0;
+  } else {
+    s.overlap_prev = stats_.selected == 0 ? 1.0 : std::max(overlap, 0.0);
+  }
+  ++stats_.selected;
+  window_open_ = false;
+  window_frames_ = 0;
+  have_candidate_ = false;
+  return s;
+}
+
+std::vector<Selection> PairSelector::CloseWindow() {
+  std::vector<Selection> out;
+  window_open_ = false;
+  window_frames_ = 0;
+  if (!have_candidate_) {
+    // Nothing good in the window: take the next good frame, whatever its overlap.
+    state_ = State::kSelectNextGood;
+    return out;
+  }
+  const Selection candidate = best_candidate_;
+  out.push_back(Select(candidate, best_candidate_overlap_, false));
+  state_ = State::kTracking;
+  for (size_t i = 0; i < buffer_.size(); ++i) {
+    if (buffer_[i].left_frame == candidate.left_frame) {
+      ReseedFromBuffered(i);
+      break;
+    }
+  }
+  if (!tracker_active_) {
+    ++stats_.tracking_losses;
+    state_ = State::kSelectNextGood;
+    next_after_loss_ = true;
+  }
+  return out;
+}
+
+std::vector<Selection> PairSelector::Push(const FrameObservation& obs) {
+  ValidateImage(obs.left_small, "left_small", obs.left_frame);
+  ValidateImage(obs.right_small, "right_small", obs.left_frame);
+  if (obs.left_small.size() != obs.right_small.size()) {
+    throw InputError("select: frame " + std::to_string(obs.left_frame) +
+                     ": left_small and right_small differ in size");
+  }
+  if (have_previous_ && obs.left_small.size() != image_size_) {
+    throw InputError("select: frame " + std::to_string(obs.left_frame) +
+                     ": analysis image size changed during the stream");
+  }
+  if (have_previous_ && obs.left_frame <= previous_frame_) {
+    throw InputError("select: frame " + std::to_string(obs.left_frame) + " pushed after frame " +
+                     std::to_string(previous_frame_) +
+                     " (frames must be pushed in increasing order)");
+  }
+  if (!std::isfinite(obs.time_s)) {
+    throw InputError("select: frame " + std::to_string(obs.left_frame) + ": time_s is not finite");
+  }
+
+  Selection scores;
+  const FrameFlag flag = Classify(obs, &scores);
+  UpdateStretches(obs.left_frame, flag);
+  last_flag_ = flag;
+  have_previous_ = true;
+  previous_frame_ = obs.left_frame;
+  previous_time_s_ = obs.time_s;
+  image_size_ = obs.left_small.size();
+  previous_left_ = obs.left_small.clone();
+  previous_right_ = obs.right_small.clone();
+
+  const bool good = flag == FrameFlag::kOk;
+  const bool trackable = flag == FrameFlag::kOk || flag == FrameFlag::kBlurred;
+  Buffered entry;
+  entry.left_frame = obs.left_frame;
+  entry.time_s = obs.time_s;
+  entry.left_small = previous_left_;
+  entry.trackable = trackable;
+  entry.candidate = scores;
+  entry.good = good;
+  buffer_.push_back(entry);
+  while (static_cast<int>(buffer_.size()) > options_.max_window_frames) buffer_.pop_front();
+
+  // Overlap of this frame with the last selection: known, or unknown because the frame cannot
+  // be tracked (black, frozen), or lost.
+  double overlap = -1;
+  bool lost = false;
+  if (tracker_active_ && trackable) {
+    if (TrackInto(buffer_.back().left_small)) overlap = EstimateOverlap();
+    lost = overlap < 0;
+    if (lost) ++stats_.tracking_losses;
+  }
+  last_overlap_ = overlap;
+
+  std::vector<Selection> out;
+  if (state_ == State::kTracking) {
+    if (lost) {
+      if (have_candidate_) {
+        out = CloseWindow();
+      } else {
+        window_open_ = false;
+        window_frames_ = 0;
+        state_ = State::kSelectNextGood;
+        next_after_loss_ = true;
+      }
+    } else {
+      const double upper = options_.target_overlap + options_.window_overlap_margin;
+      const double lower = options_.target_overlap - options_.window_overlap_margin;
+      if (overlap >= 0 && !window_open_ && overlap <= upper) {
+        window_open_ = true;
+        window_frames_ = 0;
+        have_candidate_ = false;
+      }
+      if (window_open_) {
+        ++window_frames_;
+        if (overlap >= 0 && overlap < lower) {
+          out = CloseWindow();
+        } else {
+          if (good && overlap >= 0 &&
+              (!have_candidate_ ||
+               scores.relative_sharpness > best_candidate_.relative_sharpness)) {
+            have_candidate_ = true;
+            best_candidate_ = scores;
+            best_candidate_overlap_ = overlap;
+          }
+          if (window_frames_ >= options_.max_window_frames) out = CloseWindow();
+        }
+      }
+    }
+  }
+  // Entered above or before: this frame is selected if it is good.
+  if (state_ == State::kSelectNextGood && good && out.empty()) {
+    const bool after_loss = next_after_loss_ || (stats_.selected > 0 && overlap < 0);
+    out.push_back(Select(scores, overlap, after_loss));
+    next_after_loss_ = false;
+    state_ = State::kTracking;
+    SeedTracker(buffer_.back().left_small);
+  }
+  return out;
+}
+
+std::vector<Selection> PairSelector::Finish() {
+  std::vector<Selection> out;
+  if (state_ == State::kTracking && window_open_ && have_candidate_) {
+    const Selection candidate = best_candidate_;
+    out.push_back(Select(candidate, best_candidate_overlap_, false));
+  }
+  window_open_ = false;
+  return out;
+}
+
+}  // namespace reefmesh

@@ -1,0 +1,313 @@
+#include "select/pair_selector.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+
+#include "sliding_sequence.h"
+#include "util/options_io.h"
+
+namespace reefmesh {
+namespace {
+
+using testing::RunResult;
+using testing::RunSelector;
+using testing::SequenceSpec;
+using testing::SlidingSequence;
+
+SequenceSpec Spec(int frames) {
+  SequenceSpec spec;
+  spec.frames = frames;
+  return spec;
+}
+SequenceSpec SpecWithoutNoise(int frames) {
+  SequenceSpec spec = Spec(frames);
+  spec.noise_sigma = 0;
+  return spec;
+}
+
+std::string CheckMessage(const SelectOptions& o) { return o.Check().message(); }
+
+TEST(SelectOptions, DefaultsPassAndBadValuesAreNamed) {
+  EXPECT_TRUE(SelectOptions().Check().ok());
+  SelectOptions o;
+  o.target_overlap = 1.5;
+  EXPECT_NE(CheckMessage(o).find("target_overlap = 1.5"), std::string::npos) << CheckMessage(o);
+  o = SelectOptions();
+  o.window_overlap_margin = 0.4;  // 0.7 + 0.4 > 1
+  EXPECT_NE(CheckMessage(o).find("window_overlap_margin = 0.4"), std::string::npos);
+  o = SelectOptions();
+  o.flow_window_px = 20;
+  EXPECT_NE(CheckMessage(o).find("flow_window_px = 20"), std::string::npos);
+  o = SelectOptions();
+  o.laplacian_ksize = 2;
+  EXPECT_NE(CheckMessage(o).find("laplacian_ksize = 2"), std::string::npos);
+  o = SelectOptions();
+  o.running_level_s = 0;
+  EXPECT_NE(CheckMessage(o).find("running_level_s = 0"), std::string::npos);
+  EXPECT_THROW(PairSelector{o}, InputError);
+}
+
+TEST(SelectOptions, VisitListsEveryKeyAndEnumByName) {
+  const auto keys = OptionKeys(SelectOptions());
+  EXPECT_EQ(keys.size(), 19u);
+  const nlohmann::json j = OptionsToJson(SelectOptions());
+  EXPECT_EQ(j["motion_model"], "similarity");
+  EXPECT_EQ(EnumToString(FrameFlag::kFrozen), "frozen");
+  EXPECT_EQ(EnumFromString<FrameFlag>("blurred"), FrameFlag::kBlurred);
+}
+
+TEST(WarpedRectangleOverlap, KnownTransforms) {
+  const cv::Size size(320, 240);
+  EXPECT_NEAR(WarpedRectangleOverlap(cv::Matx33d::eye(), size), 1.0, 1e-6);
+  const cv::Matx33d shift(1, 0, 96, 0, 1, -24, 0, 0, 1);
+  EXPECT_NEAR(WarpedRectangleOverlap(shift, size), (1 - 96.0 / 320) * (1 - 24.0 / 240), 1e-4);
+  const cv::Matx33d far(1, 0, 400, 0, 1, 0, 0, 0, 1);
+  EXPECT_NEAR(WarpedRectangleOverlap(far, size), 0.0, 1e-6);
+  // Half scale about the origin: the warped rectangle is a quarter of the image.
+  const cv::Matx33d half(0.5, 0, 0, 0, 0.5, 0, 0, 0, 1);
+  EXPECT_NEAR(WarpedRectangleOverlap(half, size), 0.25, 1e-4);
+  // 180 degree rotation about the centre maps the rectangle onto itself.
+  const cv::Matx33d turn(-1, 0, 320, 0, -1, 240, 0, 0, 1);
+  EXPECT_NEAR(WarpedRectangleOverlap(turn, size), 1.0, 1e-4);
+  // A transform that flips corners behind the camera is no overlap.
+  const cv::Matx33d behind(1, 0, 0, 0, 1, 0, 0, 0, -1);
+  EXPECT_EQ(WarpedRectangleOverlap(behind, size), 0.0);
+}
+
+TEST(PrepareAnalysisImage, GreyAtAnalysisWidth) {
+  SelectOptions o;
+  o.analysis_width_px = 160;
+  cv::Mat bgr(480, 640, CV_8UC3, cv::Scalar(10, 100, 200));
+  const cv::Mat small = PrepareAnalysisImage(bgr, o);
+  EXPECT_EQ(small.type(), CV_8UC1);
+  EXPECT_EQ(small.size(), cv::Size(160, 120));
+  EXPECT_NEAR(cv::mean(small)[0], 0.114 * 10 + 0.587 * 100 + 0.299 * 200, 1.0);
+  EXPECT_THROW(PrepareAnalysisImage(cv::Mat(), o), InputError);
+  EXPECT_THROW(PrepareAnalysisImage(cv::Mat(10, 10, CV_16UC1), o), InputError);
+}
+
+TEST(LaplacianVariance, BlurLowersIt) {
+  SlidingSequence seq(SpecWithoutNoise(1));
+  const cv::Mat sharp = seq.Frame(0).left_small;
+  cv::Mat blurred;
+  cv::GaussianBlur(sharp, blurred, cv::Size(), 2.5);
+  EXPECT_LT(LaplacianVariance(blurred, 1), 0.2 * LaplacianVariance(sharp, 1));
+  EXPECT_EQ(LaplacianVariance(cv::Mat(20, 20, CV_8U, cv::Scalar(90)), 1), 0.0);
+}
+
+// Consecutive selections overlap (truly and as estimated) near the target.
+void ExpectOverlapsNearTarget(const SlidingSequence& seq, const RunResult& r,
+                              const SelectOptions& o, double estimate_tolerance) {
+  ASSERT_GE(r.selections.size(), 2u);
+  EXPECT_EQ(r.selections[0].overlap_prev, 1.0);
+  for (size_t i = 1; i < r.selections.size(); ++i) {
+    const Selection& a = r.selections[i - 1];
+    const Selection& b = r.selections[i];
+    if (b.after_tracking_loss) continue;
+    const double truth =
+        seq.TrueOverlap(static_cast<int>(a.left_frame), static_cast<int>(b.left_frame));
+    EXPECT_NEAR(truth, o.target_overlap, o.window_overlap_margin + 1e-9)
+        << "selections " << a.left_frame << " -> " << b.left_frame;
+    EXPECT_NEAR(b.overlap_prev, truth, estimate_tolerance) << "selection " << b.left_frame;
+  }
+}
+
+void ExpectSelectionsRecent(const RunResult& r, const SelectOptions& o) {
+  for (size_t i = 0; i < r.selections.size(); ++i) {
+    if (r.decided_at[i] < 0) continue;
+    EXPECT_LT(r.decided_at[i] - r.selections[i].left_frame, o.max_window_frames);
+    EXPECT_GE(r.decided_at[i], r.selections[i].left_frame);
+  }
+}
+
+TEST(PairSelector, SlidingSequenceOverlapsNearTarget) {
+  SlidingSequence seq(Spec(120));
+  const SelectOptions o;
+  const RunResult r = RunSelector(seq, o);
+  // 120 frames at 6 px/frame with ~96 px (16 frames) between selections: about 8 selections.
+  EXPECT_GE(r.selections.size(), 6u);
+  EXPECT_LE(r.selections.size(), 10u);
+  EXPECT_EQ(r.selections[0].left_frame, 0);
+  ExpectOverlapsNearTarget(seq, r, o, 0.03);
+  ExpectSelectionsRecent(r, o);
+  EXPECT_EQ(r.stats.frames, 120);
+  EXPECT_EQ(r.stats.blurred + r.stats.black + r.stats.frozen, 0);
+  EXPECT_EQ(r.stats.tracking_losses, 0);
+  EXPECT_EQ(r.stats.selected, static_cast<int64_t>(r.selections.size()));
+  for (size_t i = 1; i < r.selections.size(); ++i)
+    EXPECT_FALSE(r.selections[i].after_tracking_loss);
+}
+
+TEST(PairSelector, HomographyModelAlsoKeepsTheTarget) {
+  SlidingSequence seq(Spec(120));
+  SelectOptions o;
+  o.motion_model = MotionModel::kHomography;
+  ExpectOverlapsNearTarget(seq, RunSelector(seq, o), o, 0.03);
+}
+
+TEST(PairSelector, OtherTargetOverlap) {
+  SlidingSequence seq(Spec(120));
+  SelectOptions o;
+  o.target_overlap = 0.5;
+  const RunResult r = RunSelector(seq, o);
+  ExpectOverlapsNearTarget(seq, r, o, 0.03);
+  ExpectSelectionsRecent(r, o);
+}
+
+TEST(PairSelector, PicksTheSharpestFrameOfTheWindow) {
+  SequenceSpec spec = Spec(100);
+  // Every frame is slightly soft except every seventh (not soft enough to count as blurred).
+  for (int f = 0; f < spec.frames; ++f) {
+    if (f % 7 != 3) spec.blur_left_sigma[f] = spec.blur_right_sigma[f] = 0.7;
+  }
+  SlidingSequence seq(spec);
+  const SelectOptions o;
+  const RunResult r = RunSelector(seq, o);
+  EXPECT_EQ(r.stats.blurred, 0);
+  ASSERT_GE(r.selections.size(), 4u);
+  for (size_t i = 1; i < r.selections.size(); ++i) {
+    EXPECT_EQ(r.selections[i].left_frame % 7, 3) << "selection " << r.selections[i].left_frame;
+  }
+}
+
+TEST(PairSelector, NeverSelectsBlurredFramesAndReportsStretches) {
+  SequenceSpec spec = Spec(110);
+  // A left blur stretch over the whole first window, and a right-camera one later.
+  for (int f = 8; f <= 29; ++f) spec.blur_left_sigma[f] = 3.0;
+  for (int f = 70; f <= 84; ++f) spec.blur_right_sigma[f] = 3.0;
+  SlidingSequence seq(spec);
+  const SelectOptions o;
+  const RunResult r = RunSelector(seq, o);
+  for (int f = 0; f < spec.frames; ++f) {
+    const bool blurred = (f >= 8 && f <= 29) || (f >= 70 && f <= 84);
+    EXPECT_EQ(r.flags[f] == FrameFlag::kBlurred, blurred) << "frame " << f;
+  }
+  for (const Selection& s : r.selections) {
+    EXPECT_FALSE((s.left_frame >= 8 && s.left_frame <= 29) ||
+                 (s.left_frame >= 70 && s.left_frame <= 84))
+        << s.left_frame;
+    EXPECT_GE(s.relative_sharpness, o.blur_ratio);
+  }
+  EXPECT_EQ(r.stats.blurred, 22 + 15);
+  ASSERT_EQ(r.stats.stretches.size(), 2u);
+  EXPECT_EQ(r.stats.stretches[0].first_frame, 8);
+  EXPECT_EQ(r.stats.stretches[0].last_frame, 29);
+  EXPECT_EQ(r.stats.stretches[1].first_frame, 70);
+  EXPECT_EQ(r.stats.stretches[1].last_frame, 84);
+  EXPECT_EQ(r.stats.stretches[1].flag, FrameFlag::kBlurred);
+  // The stretch covers the whole first window: the next good frame (30) is taken, its
+  // overlap measured through the blurred frames.
+  ASSERT_GE(r.selections.size(), 2u);
+  EXPECT_EQ(r.selections[1].left_frame, 30);
+  EXPECT_FALSE(r.selections[1].after_tracking_loss);
+  EXPECT_NEAR(r.selections[1].overlap_prev, seq.TrueOverlap(0, 30), 0.03);
+  EXPECT_LT(r.selections[1].overlap_prev, o.target_overlap - o.window_overlap_margin);
+  ExpectSelectionsRecent(r, o);
+}
+
+TEST(PairSelector, BlackAndFrozenFramesAreNeverSelected) {
+  SequenceSpec spec = Spec(100);
+  spec.black = {{20, 24}};
+  spec.frozen = {{60, 65}};
+  SlidingSequence seq(spec);
+  const SelectOptions o;
+  const RunResult r = RunSelector(seq, o);
+  for (const Selection& s : r.selections) {
+    EXPECT_FALSE(s.left_frame >= 20 && s.left_frame <= 24) << s.left_frame;
+    EXPECT_FALSE(s.left_frame >= 60 && s.left_frame <= 65) << s.left_frame;
+  }
+  EXPECT_EQ(r.stats.black, 5);
+  EXPECT_EQ(r.stats.frozen, 6);
+  EXPECT_EQ(r.stats.blurred, 0);
+  ASSERT_EQ(r.stats.stretches.size(), 2u);
+  EXPECT_EQ(r.stats.stretches[0].flag, FrameFlag::kBlack);
+  EXPECT_EQ(r.stats.stretches[0].first_frame, 20);
+  EXPECT_EQ(r.stats.stretches[0].last_frame, 24);
+  EXPECT_EQ(r.stats.stretches[1].flag, FrameFlag::kFrozen);
+  EXPECT_EQ(r.stats.stretches[1].first_frame, 60);
+  EXPECT_EQ(r.stats.stretches[1].last_frame, 65);
+  // Short gaps are tracked across.
+  EXPECT_EQ(r.stats.tracking_losses, 0);
+  ExpectOverlapsNearTarget(seq, r, o, 0.03);
+
+  const nlohmann::json j = r.stats.ToJson();
+  EXPECT_EQ(j["black"], 5);
+  EXPECT_EQ(j["stretches"][1]["flag"], "frozen");
+  EXPECT_EQ(j["stretches"][1]["first_frame"], 60);
+}
+
+TEST(PairSelector, LongBlackStretchLosesTrackingAndRestarts) {
+  SequenceSpec spec = Spec(130);
+  spec.black = {{40, 99}};  // 360 px of motion in the dark: no overlap left
+  SlidingSequence seq(spec);
+  const SelectOptions o;
+  const RunResult r = RunSelector(seq, o);
+  auto it = std::find_if(r.selections.begin(), r.selections.end(),
+                         [](const Selection& s) { return s.left_frame >= 40; });
+  ASSERT_NE(it, r.selections.end());
+  EXPECT_EQ(it->left_frame, 100);
+  EXPECT_TRUE(it->after_tracking_loss);
+  EXPECT_EQ(it->overlap_prev, 0.0);
+  EXPECT_GE(r.stats.tracking_losses, 1);
+  EXPECT_EQ(r.stats.black, 60);
+  // After the restart the target is held again.
+  ExpectOverlapsNearTarget(seq, r, o, 0.03);
+}
+
+TEST(PairSelector, UniformHazeStaysSelectable) {
+  SequenceSpec spec = Spec(100);
+  for (int f = 0; f < spec.frames; ++f) spec.contrast[f] = 0.25;
+  SlidingSequence hazy(spec);
+  SlidingSequence clear(Spec(100));
+  const SelectOptions o;
+  const RunResult r = RunSelector(hazy, o);
+  const RunResult c = RunSelector(clear, o);
+  EXPECT_EQ(r.stats.blurred, 0);
+  EXPECT_NEAR(static_cast<double>(r.selections.size()), static_cast<double>(c.selections.size()),
+              1);
+  ExpectOverlapsNearTarget(hazy, r, o, 0.05);
+}
+
+TEST(PairSelector, RunningLevelFollowsIncreasingTurbidity) {
+  // Contrast falls from 1 to 0.5 over 5 s: the Laplacian variance drops about four-fold, far
+  // below blur_ratio of the first frames, yet no frame reads as blurred. (A 1.5 s level keeps
+  // the test short; the default 3 s follows the same drop over 10 s.)
+  SequenceSpec spec = Spec(150);
+  for (int f = 0; f < spec.frames; ++f) spec.contrast[f] = 1.0 - 0.5 * f / (spec.frames - 1);
+  SlidingSequence seq(spec);
+  SelectOptions o;
+  o.running_level_s = 1.5;
+  const RunResult r = RunSelector(seq, o);
+  EXPECT_EQ(r.stats.blurred, 0);
+  EXPECT_LT(r.selections.back().sharpness_left, o.blur_ratio * r.selections[0].sharpness_left);
+  ExpectOverlapsNearTarget(seq, r, o, 0.05);
+  // Control: with a level that barely moves, the late hazy frames do read as blurred.
+  SelectOptions frozen_level = o;
+  frozen_level.running_level_s = 1000;
+  SlidingSequence again(spec);
+  EXPECT_GT(RunSelector(again, frozen_level).stats.blurred, 30);
+}
+
+TEST(PairSelector, RejectsBadObservations) {
+  PairSelector selector{SelectOptions()};
+  SlidingSequence seq(Spec(3));
+  FrameObservation a = seq.Frame(1);
+  selector.Push(a);
+  FrameObservation older = seq.Frame(0);
+  EXPECT_THROW(selector.Push(older), InputError);
+  FrameObservation colour = seq.Frame(2);
+  cv::cvtColor(colour.left_small, colour.left_small, cv::COLOR_GRAY2BGR);
+  EXPECT_THROW(selector.Push(colour), InputError);
+  FrameObservation small = seq.Frame(2);
+  cv::resize(small.left_small, small.left_small, cv::Size(160, 120));
+  cv::resize(small.right_small, small.right_small, cv::Size(160, 120));
+  EXPECT_THROW(selector.Push(small), InputError);
+}
+
+}  // namespace
+}  // namespace reefmesh
