@@ -41,3 +41,7 @@ add_dependencies(eval_cli_test reefmesh)
 
 # Pair selection (select owner).
 reefmesh_test(select_test SOURCES select/pair_selector_test.cc DEPS reefmesh_select opencv_imgproc)
+
+# Decode and sync (sync owner).
+reefmesh_test(video_reader_test SOURCES io/video_reader_test.cc DEPS reefmesh_io PkgConfig::FFMPEG opencv_imgproc)
+reefmesh_test(sync_test SOURCES sync/sync_test.cc DEPS reefmesh_sync PkgConfig::FFMPEG opencv_imgproc)

@@ -3,3 +3,6 @@ reefmesh_layer(io
   DEPS reefmesh_util opencv_core opencv_imgproc opencv_imgcodecs)
 # Synthetic dive ground truth and trajectories (eval owner).
 target_sources(reefmesh_io PRIVATE dive_gt.cc)
+# Video decoding (sync owner).
+target_sources(reefmesh_io PRIVATE video_reader.cc)
+target_link_libraries(reefmesh_io PRIVATE PkgConfig::FFMPEG)

@@ -1,0 +1,377 @@
+#include "io/video_reader.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+extern "C" {
+#include <libavcodec/avcodec.h>
+#include <libavformat/avformat.h>
+#include <libavutil/channel_layout.h>
+#include <libavutil/imgutils.h>
+#include <libswresample/swresample.h>
+#include <libswscale/swscale.h>
+}
+
+namespace reefmesh {
+namespace {
+
+// Relative difference of the average frame rates above which two chapters are not one stream.
+constexpr double kFrameRateTolerance = 1e-3;
+
+std::string AvErrorText(int code) {
+  char buffer[AV_ERROR_MAX_STRING_SIZE] = {};
+  av_strerror(code, buffer, sizeof(buffer));
+  return buffer;
+}
+
+struct FormatDeleter {
+  void operator()(AVFormatContext* f) const { avformat_close_input(&f); }
+};
+struct CodecDeleter {
+  void operator()(AVCodecContext* c) const { avcodec_free_context(&c); }
+};
+struct PacketDeleter {
+  void operator()(AVPacket* p) const { av_packet_free(&p); }
+};
+struct FrameDeleter {
+  void operator()(AVFrame* f) const { av_frame_free(&f); }
+};
+struct SwsDeleter {
+  void operator()(SwsContext* s) const { sws_freeContext(s); }
+};
+struct SwrDeleter {
+  void operator()(SwrContext* s) const { swr_free(&s); }
+};
+using FormatPtr = std::unique_ptr<AVFormatContext, FormatDeleter>;
+using CodecPtr = std::unique_ptr<AVCodecContext, CodecDeleter>;
+using PacketPtr = std::unique_ptr<AVPacket, PacketDeleter>;
+using FramePtr = std::unique_ptr<AVFrame, FrameDeleter>;
+
+// Opens a media file and reads its stream headers; InputError naming the file otherwise.
+FormatPtr OpenMedia(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw InputError(path + ": no such file");
+  if (std::filesystem::file_size(path, ec) == 0) throw InputError(path + ": empty file (0 bytes)");
+  AVFormatContext* raw = nullptr;
+  int rc = avformat_open_input(&raw, path.c_str(), nullptr, nullptr);
+  if (rc < 0) throw InputError(path + ": not a readable video (" + AvErrorText(rc) + ")");
+  FormatPtr format(raw);
+  rc = avformat_find_stream_info(format.get(), nullptr);
+  if (rc < 0) throw InputError(path + ": cannot read stream info (" + AvErrorText(rc) + ")");
+  return format;
+}
+
+CodecPtr OpenDecoder(const std::string& path, const AVStream* stream, int threads) {
+  const AVCodec* codec = avcodec_find_decoder(stream->codecpar->codec_id);
+  if (!codec)
+    throw InputError(path + ": no decoder for the codec of stream " +
+                     std::to_string(stream->index));
+  CodecPtr ctx(avcodec_alloc_context3(codec));
+  if (!ctx) throw ProcessingError("out of memory allocating a decoder");
+  avcodec_parameters_to_context(ctx.get(), stream->codecpar);
+  ctx->thread_count = threads;
+  ctx->pkt_timebase = stream->time_base;
+  const int rc = avcodec_open2(ctx.get(), codec, nullptr);
+  if (rc < 0) throw InputError(path + ": cannot open decoder (" + AvErrorText(rc) + ")");
+  return ctx;
+}
+
+// Seconds of the video stream according to the headers (0 when unknown).
+double HeaderDuration(const AVFormatContext* format, const AVStream* stream) {
+  if (stream->duration != AV_NOPTS_VALUE && stream->duration > 0) {
+    return stream->duration * av_q2d(stream->time_base);
+  }
+  if (format->duration != AV_NOPTS_VALUE && format->duration > 0) {
+    return static_cast<double>(format->duration) / AV_TIME_BASE;
+  }
+  return 0;
+}
+
+bool IsVideoExtension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
+  for (const char* known : {".mp4", ".mov", ".m4v", ".mkv", ".avi", ".mts", ".ts", ".lrv"}) {
+    if (ext == known) return true;
+  }
+  return false;
+}
+
+std::string Trim(const std::string& s) {
+  const auto begin = s.find_first_not_of(" \t\r\n");
+  if (begin == std::string::npos) return "";
+  const auto end = s.find_last_not_of(" \t\r\n");
+  return s.substr(begin, end - begin + 1);
+}
+
+}  // namespace
+
+struct VideoReader::Impl {
+  std::vector<std::string> paths;
+  VideoReaderOptions options;
+  VideoInfo info;
+  double nominal_frame_s = 0;  // 1 / fps, for frames without a duration
+
+  // The chapter being decoded.
+  size_t next_chapter = 0;
+  FormatPtr format;
+  CodecPtr decoder;
+  int stream_index = -1;
+  double time_base_s = 0;
+  int64_t start_pts = AV_NOPTS_VALUE;
+  int64_t last_pts = AV_NOPTS_VALUE;
+  double chapter_end_s = 0;  // chapter-relative end of the latest frame (PTS + duration)
+  bool draining = false;
+  double chapter_offset_s = 0;  // start of the current chapter on the first chapter's clock
+  int64_t next_index = 0;
+  PacketPtr packet{av_packet_alloc()};
+  FramePtr frame{av_frame_alloc()};
+  std::unique_ptr<SwsContext, SwsDeleter> sws;
+
+  void OpenChapter(size_t k) {
+    format = OpenMedia(paths[k]);
+    stream_index = av_find_best_stream(format.get(), AVMEDIA_TYPE_VIDEO, -1, -1, nullptr, 0);
+    if (stream_index < 0) throw InputError(paths[k] + ": no video stream");
+    const AVStream* stream = format->streams[stream_index];
+    decoder = OpenDecoder(paths[k], stream, options.decode_threads);
+    time_base_s = av_q2d(stream->time_base);
+    start_pts = stream->start_time;
+    last_pts = AV_NOPTS_VALUE;
+    chapter_end_s = 0;
+    draining = false;
+  }
+
+  void CloseChapter() {
+    chapter_offset_s += chapter_end_s;
+    decoder.reset();
+    format.reset();
+  }
+
+  void ToBgr(const AVFrame* f, cv::Mat* out) {
+    sws.reset(sws_getCachedContext(sws.release(), f->width, f->height,
+                                   static_cast<AVPixelFormat>(f->format), f->width, f->height,
+                                   AV_PIX_FMT_BGR24, SWS_BILINEAR, nullptr, nullptr, nullptr));
+    if (!sws) throw ProcessingError("cannot convert decoded frames to BGR");
+    out->create(f->height, f->width, CV_8UC3);
+    uint8_t* dst[4] = {out->data, nullptr, nullptr, nullptr};
+    int dst_stride[4] = {static_cast<int>(out->step[0]), 0, 0, 0};
+    sws_scale(sws.get(), f->data, f->linesize, 0, f->height, dst, dst_stride);
+  }
+
+  bool Read(VideoFrame* out) {
+    while (true) {
+      if (!decoder) {
+        if (next_chapter >= paths.size()) return false;
+        OpenChapter(next_chapter++);
+      }
+      int rc = avcodec_receive_frame(decoder.get(), frame.get());
+      if (rc == 0) {
+        int64_t pts = frame->best_effort_timestamp;
+        if (pts == AV_NOPTS_VALUE) pts = frame->pts;
+        if (start_pts == AV_NOPTS_VALUE) start_pts = pts;
+        double rel_s = pts == AV_NOPTS_VALUE ? chapter_end_s : (pts - start_pts) * time_base_s;
+        const double duration_s =
+            frame->pkt_duration > 0 ? frame->pkt_duration * time_base_s : nominal_frame_s;
+        chapter_end_s = std::max(chapter_end_s, rel_s + duration_s);
+        last_pts = pts;
+        out->index = next_index++;
+        out->time_s = chapter_offset_s + rel_s;
+        ToBgr(frame.get(), &out->image);
+        av_frame_unref(frame.get());
+        return true;
+      }
+      if (rc == AVERROR_EOF) {
+        CloseChapter();
+        continue;
+      }
+      if (rc != AVERROR(EAGAIN)) {
+        ++info.corrupt_packets;  // a decode error: the decoder drops that frame
+        if (draining) continue;
+      }
+      if (draining) {
+        // Should not happen (a drained decoder reports EOF); end the chapter anyway.
+        CloseChapter();
+        continue;
+      }
+      rc = av_read_frame(format.get(), packet.get());
+      if (rc < 0) {
+        // End of file, or a read error of a truncated file: decode what was read.
+        avcodec_send_packet(decoder.get(), nullptr);
+        draining = true;
+        continue;
+      }
+      if (packet->stream_index != stream_index) {
+        av_packet_unref(packet.get());
+        continue;
+      }
+      if (packet->flags & AV_PKT_FLAG_CORRUPT) {  // e.g. cut short by truncation
+        ++info.corrupt_packets;
+        av_packet_unref(packet.get());
+        continue;
+      }
+      rc = avcodec_send_packet(decoder.get(), packet.get());
+      av_packet_unref(packet.get());
+      if (rc < 0 && rc != AVERROR(EAGAIN)) ++info.corrupt_packets;
+    }
+  }
+};
+
+VideoReader::VideoReader(const std::vector<std::string>& chapter_paths,
+                         const VideoReaderOptions& options)
+    : impl_(std::make_unique<Impl>()) {
+  options.Check().WithPrefix("video.").ThrowIfInvalid();
+  if (chapter_paths.empty()) throw InputError("video: empty chapter list");
+  impl_->paths = chapter_paths;
+  impl_->options = options;
+  VideoInfo& info = impl_->info;
+  info.chapters = static_cast<int>(chapter_paths.size());
+  info.has_audio = true;
+  for (size_t k = 0; k < chapter_paths.size(); ++k) {
+    const std::string& path = chapter_paths[k];
+    FormatPtr format = OpenMedia(path);
+    const int vs = av_find_best_stream(format.get(), AVMEDIA_TYPE_VIDEO, -1, -1, nullptr, 0);
+    if (vs < 0) throw InputError(path + ": no video stream");
+    const AVStream* stream = format->streams[vs];
+    const int width = stream->codecpar->width, height = stream->codecpar->height;
+    AVRational rate = stream->avg_frame_rate;
+    if (rate.num <= 0 || rate.den <= 0) rate = stream->r_frame_rate;
+    const double fps = rate.num > 0 && rate.den > 0 ? av_q2d(rate) : 0;
+    if (width <= 0 || height <= 0) throw InputError(path + ": video stream without a frame size");
+    if (k == 0) {
+      info.width = width;
+      info.height = height;
+      info.fps = fps;
+    } else {
+      if (width != info.width || height != info.height) {
+        throw InputError(path + ": frame size " + std::to_string(width) + "x" +
+                         std::to_string(height) + " differs from the first chapter's " +
+                         std::to_string(info.width) + "x" + std::to_string(info.height));
+      }
+      if (std::abs(fps - info.fps) > kFrameRateTolerance * std::max(fps, info.fps)) {
+        throw InputError(path + ": frame rate " + FormatValue(fps) +
+                         " differs from the first chapter's " + FormatValue(info.fps));
+      }
+    }
+    info.duration_s += HeaderDuration(format.get(), stream);
+    const int as = av_find_best_stream(format.get(), AVMEDIA_TYPE_AUDIO, -1, -1, nullptr, 0);
+    if (as < 0) {
+      info.has_audio = false;
+    } else if (k == 0) {
+      info.audio_sample_rate = format->streams[as]->codecpar->sample_rate;
+    }
+  }
+  if (!info.has_audio) info.audio_sample_rate = 0;
+  impl_->nominal_frame_s = info.fps > 0 ? 1.0 / info.fps : 0;
+}
+
+VideoReader::~VideoReader() = default;
+
+const VideoInfo& VideoReader::info() const { return impl_->info; }
+
+bool VideoReader::Read(VideoFrame* frame) { return impl_->Read(frame); }
+
+std::vector<std::string> ParseChapterList(const std::string& spec) {
+  std::vector<std::string> paths;
+  std::error_code ec;
+  if (spec.find(',') == std::string::npos && !IsVideoExtension(spec) &&
+      std::filesystem::is_regular_file(spec, ec)) {
+    std::ifstream in(spec);
+    if (!in) throw InputError(spec + ": cannot read chapter list");
+    const std::filesystem::path folder = std::filesystem::path(spec).parent_path();
+    std::string line;
+    while (std::getline(in, line)) {
+      const auto hash = line.find('#');
+      if (hash != std::string::npos) line.resize(hash);
+      line = Trim(line);
+      if (line.empty()) continue;
+      std::filesystem::path p(line);
+      paths.push_back(p.is_absolute() || folder.empty() ? p.string() : (folder / p).string());
+    }
+    if (paths.empty()) throw InputError(spec + ": chapter list names no files");
+    return paths;
+  }
+  std::stringstream in(spec);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    item = Trim(item);
+    if (!item.empty()) paths.push_back(item);
+  }
+  if (paths.empty()) throw InputError("chapter list '" + spec + "' names no files");
+  return paths;
+}
+
+std::vector<float> ReadAudioMono(const std::vector<std::string>& chapter_paths, int sample_rate) {
+  if (sample_rate <= 0) {
+    throw InputError("audio sample_rate = " + std::to_string(sample_rate) + ": must be > 0");
+  }
+  // Check every chapter first: a chapter without audio empties the whole track.
+  std::vector<FormatPtr> formats;
+  for (const std::string& path : chapter_paths) {
+    formats.push_back(OpenMedia(path));
+    if (av_find_best_stream(formats.back().get(), AVMEDIA_TYPE_AUDIO, -1, -1, nullptr, 0) < 0) {
+      return {};
+    }
+  }
+  std::vector<float> samples;
+  PacketPtr packet(av_packet_alloc());
+  FramePtr frame(av_frame_alloc());
+  for (size_t k = 0; k < formats.size(); ++k) {
+    AVFormatContext* format = formats[k].get();
+    const std::string& path = chapter_paths[k];
+    const int as = av_find_best_stream(format, AVMEDIA_TYPE_AUDIO, -1, -1, nullptr, 0);
+    CodecPtr decoder = OpenDecoder(path, format->streams[as], 1);
+    AVChannelLayout in_layout;
+    if (decoder->ch_layout.order == AV_CHANNEL_ORDER_UNSPEC ||
+        decoder->ch_layout.nb_channels == 0) {
+      av_channel_layout_default(&in_layout, std::max(1, decoder->ch_layout.nb_channels));
+    } else {
+      av_channel_layout_copy(&in_layout, &decoder->ch_layout);
+    }
+    AVChannelLayout mono = AV_CHANNEL_LAYOUT_MONO;
+    SwrContext* raw_swr = nullptr;
+    int rc = swr_alloc_set_opts2(&raw_swr, &mono, AV_SAMPLE_FMT_FLT, sample_rate, &in_layout,
+                                 decoder->sample_fmt, decoder->sample_rate, 0, nullptr);
+    av_channel_layout_uninit(&in_layout);
+    std::unique_ptr<SwrContext, SwrDeleter> swr(raw_swr);
+    if (rc < 0 || swr_init(swr.get()) < 0) {
+      throw InputError(path + ": cannot resample its audio (" + AvErrorText(rc) + ")");
+    }
+    auto convert = [&](const uint8_t** in, int in_count) {
+      const int capacity = swr_get_out_samples(swr.get(), in_count);
+      if (capacity <= 0) return;
+      const size_t old_size = samples.size();
+      samples.resize(old_size + capacity);
+      uint8_t* out = reinterpret_cast<uint8_t*>(samples.data() + old_size);
+      const int got = swr_convert(swr.get(), &out, capacity, in, in_count);
+      samples.resize(old_size + std::max(got, 0));
+    };
+    bool draining = false;
+    while (true) {
+      rc = avcodec_receive_frame(decoder.get(), frame.get());
+      if (rc == 0) {
+        convert(const_cast<const uint8_t**>(frame->extended_data), frame->nb_samples);
+        av_frame_unref(frame.get());
+        continue;
+      }
+      if (rc == AVERROR_EOF || draining) break;
+      rc = av_read_frame(format, packet.get());
+      if (rc < 0) {
+        avcodec_send_packet(decoder.get(), nullptr);
+        draining = true;
+        continue;
+      }
+      if (packet->stream_index == as && !(packet->flags & AV_PKT_FLAG_CORRUPT)) {
+        avcodec_send_packet(decoder.get(), packet.get());  // a bad packet is skipped
+      }
+      av_packet_unref(packet.get());
+    }
+    convert(nullptr, 0);  // flush the resampler's delay
+  }
+  return samples;
+}
+
+}  // namespace reefmesh

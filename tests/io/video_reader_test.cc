@@ -1,0 +1,211 @@
+#include "io/video_reader.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "../sync/test_media.h"
+
+namespace reefmesh {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::PanningFrame;
+using testing::RandomTexture;
+using testing::TestVideoSpec;
+using testing::WriteTestVideo;
+
+constexpr int kWidth = 96, kHeight = 64, kFrames = 40;
+
+class VideoReaderTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::path(::testing::TempDir()) /
+           ("video_reader_" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    texture_ = RandomTexture(kWidth + 2 * kFrames + 40, kHeight + 40, 7);
+    for (int i = 0; i < kFrames; ++i) frames_.push_back(PanningFrame(texture_, kWidth, kHeight, i));
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+
+  static std::vector<VideoFrame> ReadAll(const std::vector<std::string>& paths) {
+    VideoReader reader(paths);
+    std::vector<VideoFrame> out;
+    VideoFrame f;
+    while (reader.Read(&f)) out.push_back({f.index, f.time_s, f.image.clone()});
+    return out;
+  }
+
+  fs::path dir_;
+  cv::Mat texture_;
+  std::vector<cv::Mat> frames_;
+};
+
+TEST_F(VideoReaderTest, DecodesConstantRateFileInPresentationOrder) {
+  WriteTestVideo(Path("cfr.mp4"), frames_, {});
+  VideoReader reader({Path("cfr.mp4")});
+  EXPECT_EQ(reader.info().width, kWidth);
+  EXPECT_EQ(reader.info().height, kHeight);
+  EXPECT_NEAR(reader.info().fps, 30.0, 1e-9);
+  EXPECT_NEAR(reader.info().duration_s, kFrames / 30.0, 1e-3);
+  EXPECT_FALSE(reader.info().has_audio);
+  const auto decoded = ReadAll({Path("cfr.mp4")});
+  ASSERT_EQ(decoded.size(), size_t(kFrames));
+  for (int i = 0; i < kFrames; ++i) {
+    EXPECT_EQ(decoded[i].index, i);
+    EXPECT_NEAR(decoded[i].time_s, i / 30.0, 1e-9);
+    ASSERT_EQ(decoded[i].image.type(), CV_8UC3);
+    ASSERT_EQ(decoded[i].image.size(), cv::Size(kWidth, kHeight));
+    // B-frames reorder packets: each decoded frame must be its own source frame, not a neighbour.
+    EXPECT_GT(cv::PSNR(decoded[i].image, frames_[i]), 30.0) << "frame " << i;
+    if (i > 0) {
+      EXPECT_LT(cv::PSNR(decoded[i].image, frames_[i - 1]), 25.0) << "frame " << i;
+    }
+  }
+}
+
+TEST_F(VideoReaderTest, VariableFrameRateTimesFollowPts) {
+  TestVideoSpec spec;
+  int64_t t = 0;
+  for (int i = 0; i < kFrames; ++i) {
+    spec.pts_ms.push_back(t);
+    t += (i % 3 == 0) ? 80 : 20;  // bursts and gaps: far from index / fps
+  }
+  WriteTestVideo(Path("vfr.mp4"), frames_, spec);
+  const auto decoded = ReadAll({Path("vfr.mp4")});
+  ASSERT_EQ(decoded.size(), size_t(kFrames));
+  for (int i = 0; i < kFrames; ++i) {
+    EXPECT_EQ(decoded[i].index, i);
+    EXPECT_NEAR(decoded[i].time_s, spec.pts_ms[i] / 1000.0, 1e-6) << "frame " << i;
+    EXPECT_GT(cv::PSNR(decoded[i].image, frames_[i]), 30.0) << "frame " << i;
+  }
+}
+
+TEST_F(VideoReaderTest, ChaptersSplitAtNonKeyframeJoinLikeTheWholeFile) {
+  constexpr int kSplit = 17;  // GOP is 12: not a keyframe of the whole file
+  WriteTestVideo(Path("whole.mp4"), frames_, {});
+  WriteTestVideo(Path("GH010001.MP4"), {frames_.begin(), frames_.begin() + kSplit}, {});
+  WriteTestVideo(Path("GH020001.MP4"), {frames_.begin() + kSplit, frames_.end()}, {});
+  const auto whole = ReadAll({Path("whole.mp4")});
+  const std::vector<std::string> chapters = {Path("GH010001.MP4"), Path("GH020001.MP4")};
+  VideoReader reader(chapters);
+  EXPECT_EQ(reader.info().chapters, 2);
+  EXPECT_NEAR(reader.info().duration_s, kFrames / 30.0, 1e-3);
+  const auto joined = ReadAll(chapters);
+  ASSERT_EQ(joined.size(), whole.size());
+  for (size_t i = 0; i < whole.size(); ++i) {
+    EXPECT_EQ(joined[i].index, whole[i].index);
+    EXPECT_NEAR(joined[i].time_s, whole[i].time_s, 1e-9) << "frame " << i;
+    EXPECT_GT(cv::PSNR(joined[i].image, whole[i].image), 30.0) << "frame " << i;
+    EXPECT_GT(cv::PSNR(joined[i].image, frames_[i]), 30.0) << "frame " << i;
+  }
+}
+
+TEST_F(VideoReaderTest, TruncatedFileEndsCleanlyWithTheFramesBeforeTheCut) {
+  TestVideoSpec spec;
+  spec.faststart = true;  // index first, as a camera that died mid-file leaves no index at the end
+  WriteTestVideo(Path("full.mp4"), frames_, spec);
+  const auto size = fs::file_size(Path("full.mp4"));
+  fs::copy_file(Path("full.mp4"), Path("cut.mp4"));
+  fs::resize_file(Path("cut.mp4"), size * 6 / 10);
+  VideoReader reader({Path("cut.mp4")});
+  std::vector<VideoFrame> decoded;
+  VideoFrame f;
+  while (reader.Read(&f)) decoded.push_back({f.index, f.time_s, f.image.clone()});
+  EXPECT_FALSE(reader.Read(&f));                // stays at the end
+  EXPECT_GE(reader.info().corrupt_packets, 1);  // the packet the cut went through
+  EXPECT_GE(decoded.size(), size_t(kFrames / 3));
+  EXPECT_LT(decoded.size(), size_t(kFrames));
+  for (size_t i = 0; i < decoded.size(); ++i) {
+    EXPECT_EQ(decoded[i].index, int64_t(i));
+    EXPECT_NEAR(decoded[i].time_s, i / 30.0, 1e-9);
+    EXPECT_GT(cv::PSNR(decoded[i].image, frames_[i]), 30.0) << "frame " << i;
+  }
+}
+
+void ExpectInputErrorNaming(const std::vector<std::string>& paths, const std::string& name) {
+  try {
+    VideoReader reader(paths);
+    FAIL() << "no InputError for " << name;
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(VideoReaderTest, BadFilesGiveInputErrorNamingThem) {
+  ExpectInputErrorNaming({Path("missing.mp4")}, "missing.mp4");
+  std::ofstream(Path("empty.mp4")).close();
+  ExpectInputErrorNaming({Path("empty.mp4")}, "empty.mp4");
+  std::ofstream(Path("text.mp4")) << "this is not a video file at all\n";
+  ExpectInputErrorNaming({Path("text.mp4")}, "text.mp4");
+  ExpectInputErrorNaming({}, "empty chapter list");
+  EXPECT_THROW(ReadAudioMono({Path("missing.mp4")}, 8000), InputError);
+}
+
+TEST_F(VideoReaderTest, ChaptersOfDifferentSizeOrRateAreRejected) {
+  WriteTestVideo(Path("a.mp4"), frames_, {});
+  std::vector<cv::Mat> small;
+  for (const cv::Mat& f : frames_)
+    small.push_back(f(cv::Rect(0, 0, kWidth / 2, kHeight / 2)).clone());
+  WriteTestVideo(Path("small.mp4"), small, {});
+  ExpectInputErrorNaming({Path("a.mp4"), Path("small.mp4")}, "small.mp4");
+  TestVideoSpec fast;
+  fast.fps = 60;
+  WriteTestVideo(Path("fast.mp4"), frames_, fast);
+  ExpectInputErrorNaming({Path("a.mp4"), Path("fast.mp4")}, "fast.mp4");
+}
+
+TEST_F(VideoReaderTest, ReadsAudioMonoResampledAndJoined) {
+  constexpr int kRate = 16000, kAnalysisRate = 8000;
+  constexpr double kToneHz = 440;
+  TestVideoSpec spec;
+  spec.audio_rate = kRate;
+  for (int n = 0; n < kFrames * kRate / 30; ++n) {
+    spec.audio.push_back(0.5f * std::sin(2 * M_PI * kToneHz * n / kRate));
+  }
+  WriteTestVideo(Path("tone.mp4"), frames_, spec);
+  VideoReader reader({Path("tone.mp4")});
+  EXPECT_TRUE(reader.info().has_audio);
+  EXPECT_EQ(reader.info().audio_sample_rate, kRate);
+  const std::vector<float> one = ReadAudioMono({Path("tone.mp4")}, kAnalysisRate);
+  const double expected = kFrames / 30.0 * kAnalysisRate;
+  EXPECT_NEAR(double(one.size()), expected, 0.05 * expected);
+  // Frequency from upward zero crossings in the steady middle part.
+  int crossings = 0;
+  const size_t begin = one.size() / 4, end = 3 * one.size() / 4;
+  for (size_t n = begin + 1; n < end; ++n) crossings += one[n - 1] < 0 && one[n] >= 0;
+  EXPECT_NEAR(crossings / (double(end - begin) / kAnalysisRate), kToneHz, 5.0);
+  const std::vector<float> two = ReadAudioMono({Path("tone.mp4"), Path("tone.mp4")}, kAnalysisRate);
+  EXPECT_NEAR(double(two.size()), 2.0 * one.size(), 2.0);
+
+  WriteTestVideo(Path("silent.mp4"), frames_, {});
+  EXPECT_TRUE(ReadAudioMono({Path("silent.mp4")}, kAnalysisRate).empty());
+  EXPECT_TRUE(ReadAudioMono({Path("tone.mp4"), Path("silent.mp4")}, kAnalysisRate).empty());
+}
+
+TEST_F(VideoReaderTest, ParsesChapterLists) {
+  EXPECT_EQ(ParseChapterList("a.MP4, b.MP4"), (std::vector<std::string>{"a.MP4", "b.MP4"}));
+  EXPECT_EQ(ParseChapterList("only.mp4"), (std::vector<std::string>{"only.mp4"}));
+  std::ofstream(Path("chapters.txt"))
+      << "# left camera\nGH010001.MP4\n\n  GH020001.MP4  # second\n/abs/GH030001.MP4\n";
+  EXPECT_EQ(
+      ParseChapterList(Path("chapters.txt")),
+      (std::vector<std::string>{Path("GH010001.MP4"), Path("GH020001.MP4"), "/abs/GH030001.MP4"}));
+  std::ofstream(Path("none.txt")) << "# nothing\n";
+  EXPECT_THROW(ParseChapterList(Path("none.txt")), InputError);
+  EXPECT_THROW(ParseChapterList(" , "), InputError);
+}
+
+TEST(VideoReaderOptionsTest, CheckNamesKeyAndValue) {
+  VideoReaderOptions options;
+  EXPECT_TRUE(options.Check().ok());
+  options.decode_threads = 0;
+  EXPECT_NE(options.Check().message().find("decode_threads = 0"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace reefmesh
