@@ -12,3 +12,8 @@ target_link_libraries(reefmesh PRIVATE reefmesh_pipeline CLI11::CLI11 spdlog::sp
 target_sources(reefmesh_pipeline PRIVATE eval_command.cc)
 target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_eval)
 target_sources(reefmesh PRIVATE cli/eval_cli.cc)
+
+# reefmesh calibrate (calibrate owner).
+target_sources(reefmesh_pipeline PRIVATE calibrate_command.cc)
+target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_calib TBB::tbb opencv_videoio)
+target_sources(reefmesh PRIVATE cli/calibrate_cli.cc)

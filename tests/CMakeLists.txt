@@ -45,3 +45,9 @@ reefmesh_test(select_test SOURCES select/pair_selector_test.cc DEPS reefmesh_sel
 # Decode and sync (sync owner).
 reefmesh_test(video_reader_test SOURCES io/video_reader_test.cc DEPS reefmesh_io PkgConfig::FFMPEG opencv_imgproc)
 reefmesh_test(sync_test SOURCES sync/sync_test.cc DEPS reefmesh_sync PkgConfig::FFMPEG opencv_imgproc)
+
+# reefmesh calibrate (calibrate owner).
+reefmesh_test(calib_test SOURCES calib/chessboard_test.cc calib/stereo_calibrate_test.cc calib/view_selection_test.cc calib/report_test.cc DEPS reefmesh_calib opencv_imgcodecs)
+reefmesh_test(calibrate_command_test SOURCES calib/calibrate_command_test.cc calib/calibrate_cli_test.cc DEPS reefmesh_pipeline opencv_videoio opencv_imgcodecs)
+add_dependencies(calibrate_command_test reefmesh)
+reefmesh_test(mat_import_test SOURCES io/mat_import_test.cc DEPS reefmesh_io opencv_calib3d)

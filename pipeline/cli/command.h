@@ -35,5 +35,6 @@ Command RegisterEnhanceCommand(CLI::App& app);
 Command RegisterEvalCommand(CLI::App& app);
 Command RegisterPairCommand(CLI::App& app);
 Command RegisterConfigCommand(CLI::App& app);
+Command RegisterCalibrateCommand(CLI::App& app);
 
 }  // namespace reefmesh

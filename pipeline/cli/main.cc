@@ -36,6 +36,7 @@ int Main(int argc, char** argv) {
   commands.push_back(RegisterEvalCommand(app));
   commands.push_back(RegisterPairCommand(app));
   commands.push_back(RegisterConfigCommand(app));
+  commands.push_back(RegisterCalibrateCommand(app));
 
   try {
     app.parse(argc, argv);

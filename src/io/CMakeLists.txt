@@ -6,3 +6,7 @@ target_sources(reefmesh_io PRIVATE dive_gt.cc)
 # Video decoding (sync owner).
 target_sources(reefmesh_io PRIVATE video_reader.cc)
 target_link_libraries(reefmesh_io PRIVATE PkgConfig::FFMPEG)
+# MATLAB stereoParameters import (calibrate owner).
+pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
+target_sources(reefmesh_io PRIVATE mat_import.cc)
+target_link_libraries(reefmesh_io PRIVATE PkgConfig::MATIO)
