@@ -17,3 +17,8 @@ target_sources(reefmesh PRIVATE cli/eval_cli.cc)
 target_sources(reefmesh_pipeline PRIVATE calibrate_command.cc)
 target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_calib TBB::tbb opencv_videoio)
 target_sources(reefmesh PRIVATE cli/calibrate_cli.cc)
+
+# reefmesh synth (synth owner).
+target_sources(reefmesh_pipeline PRIVATE synth_command.cc)
+target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_synth TBB::tbb)
+target_sources(reefmesh PRIVATE cli/synth_cli.cc)

@@ -51,3 +51,11 @@ reefmesh_test(calib_test SOURCES calib/chessboard_test.cc calib/stereo_calibrate
 reefmesh_test(calibrate_command_test SOURCES calib/calibrate_command_test.cc calib/calibrate_cli_test.cc DEPS reefmesh_pipeline opencv_videoio opencv_imgcodecs)
 add_dependencies(calibrate_command_test reefmesh)
 reefmesh_test(mat_import_test SOURCES io/mat_import_test.cc DEPS reefmesh_io opencv_calib3d)
+
+# Synthetic dives (synth owner).
+reefmesh_test(synth_test SOURCES synth/seafloor_test.cc synth/camera_test.cc synth/audio_test.cc
+  DEPS reefmesh_synth opencv_calib3d)
+reefmesh_test(synth_dive_test SOURCES synth/dive_test.cc
+  DEPS reefmesh_pipeline opencv_videoio opencv_features2d opencv_imgproc)
+add_dependencies(synth_dive_test reefmesh)
+reefmesh_test(video_writer_test SOURCES io/video_writer_test.cc DEPS reefmesh_io opencv_videoio PkgConfig::FFMPEG)

@@ -32,6 +32,7 @@ void AddFlagOverride(const CLI::App* cmd, const char* flag, const std::string& k
                      const std::string& value, std::vector<std::string>& sets);
 
 Command RegisterEnhanceCommand(CLI::App& app);
+Command RegisterSynthCommand(CLI::App& app);
 Command RegisterEvalCommand(CLI::App& app);
 Command RegisterPairCommand(CLI::App& app);
 Command RegisterConfigCommand(CLI::App& app);

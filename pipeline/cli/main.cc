@@ -33,6 +33,7 @@ int Main(int argc, char** argv) {
   // One line per subcommand.
   std::vector<Command> commands;
   commands.push_back(RegisterEnhanceCommand(app));
+  commands.push_back(RegisterSynthCommand(app));
   commands.push_back(RegisterEvalCommand(app));
   commands.push_back(RegisterPairCommand(app));
   commands.push_back(RegisterConfigCommand(app));

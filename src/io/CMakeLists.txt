@@ -10,3 +10,6 @@ target_link_libraries(reefmesh_io PRIVATE PkgConfig::FFMPEG)
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
 target_sources(reefmesh_io PRIVATE mat_import.cc)
 target_link_libraries(reefmesh_io PRIVATE PkgConfig::MATIO)
+# FFmpeg video encoding (synth layer's owner).
+target_sources(reefmesh_io PRIVATE video_writer.cc)
+target_link_libraries(reefmesh_io PRIVATE PkgConfig::FFMPEG)
