@@ -103,7 +103,7 @@ match:
   # Ratio of the ratio test, in (0, 1]; smaller is stricter.
   ratio: 0.8
   # Mutual check: keep left i -> right j only if j's nearest left neighbour is i.
-  cross_check: true
+  cross_check: false
   # FLANN k-d forest size for float descriptors (>= 1).
   flann_trees: 4
   # FLANN leaves visited per query; more is more exact and slower (>= 1).
@@ -211,3 +211,119 @@ mesh:
   # Drop a triangle whose normal makes more than this angle with the ray from the left camera to
   # its centroid, degrees in (0, 90]; 90 disables (degenerate triangles are still dropped).
   max_view_angle_deg: 80
+
+# Video decoding.
+video:
+  # FFmpeg decoder threads per stream (1 to 16; bounded because the machines have 2 cores).
+  decode_threads: 1
+
+# Synchronisation of the right camera to the left.
+sync:
+  # auto: audio when both videos have audio (visual when its confidence is too low), else visual.
+  method: auto
+  # Search range in frames, either way (>= 0).
+  max_offset_frames: 60
+  # Rate the audio is analysed at, Hz (1000 to 192000).
+  audio_sample_rate: 8000
+  # Length of each measurement window, seconds (> 0).
+  window_s: 20
+  # Distance between window starts, seconds (> 0); drift is followed from window to window.
+  window_step_s: 60
+  # Offset used by method fixed (CLI --offset N).
+  fixed_offset_frames: 0
+  # Gaussian sigma (seconds, >= 0) smoothing the GCC-PHAT correlation before peak picking: clock
+  # drift smears the peak within a window (1 frame per 2 min over 20 s: 5.5 ms), which would
+  # otherwise lower its height and confidence; 0 disables.
+  audio_peak_smoothing_s: 0.003
+  # Windows whose confidence is below this are dropped (the best one is always kept), in [0, 1].
+  min_window_confidence: 0.2
+  # auto falls back from audio to visual when the audio confidence is below this, in [0, 1].
+  min_audio_confidence: 0.3
+  # Visual method settings.
+  visual:
+    # Left frames sampled per window, spread evenly over it (>= 1).
+    frames_per_window: 5
+    # Distance between consecutive sampled frames (>= 1); close samples share right frames, so a
+    # window decodes features of frames_per_window * spacing + 2 * max_offset_frames frames.
+    sample_spacing_frames: 3
+    # At most this many windows are measured (>= 1): each needs many feature detections.
+    max_windows: 3
+    # A match agrees with the epipolar geometry when its rectified rows differ by less (pixels of
+    # the full-resolution rectified images, > 0).
+    max_row_error_px: 1
+    features: {'akaze': {'descriptor': 'mldb', 'descriptor_channels': 3, 'descriptor_size': 0, 'diffusivity': 'pm_g2', 'octave_layers': 4, 'octaves': 4, 'threshold': 0.001}, 'brisk': {'octaves': 3, 'pattern_scale': 1, 'threshold': 30}, 'orb': {'edge_threshold': 31, 'fast_threshold': 20, 'first_level': 0, 'levels': 8, 'max_features': 5000, 'patch_size': 31, 'scale_factor': 1.2, 'score': 'harris'}, 'sift': {'contrast_threshold': 0.04, 'downscale': 2, 'edge_threshold': 10, 'max_features': 1000, 'octave_layers': 3, 'sigma': 1.6, 'upsample': True}, 'type': 'sift'}
+    # Descriptor matching.
+    match:
+      # Nearest-neighbour search: brute_force (exact) or flann (approximate, faster on many
+      # features).
+      matcher: brute_force
+      # Lowe's ratio test: keep a match only if best < ratio * second-best distance.
+      ratio_test: true
+      # Ratio of the ratio test, in (0, 1]; smaller is stricter.
+      ratio: 0.8
+      # Mutual check: keep left i -> right j only if j's nearest left neighbour is i.
+      cross_check: false
+      # FLANN k-d forest size for float descriptors (>= 1).
+      flann_trees: 4
+      # FLANN leaves visited per query; more is more exact and slower (>= 1).
+      flann_checks: 64
+      # FLANN LSH hash tables for binary descriptors (>= 1).
+      lsh_tables: 6
+      # FLANN LSH hash key length in bits (1 to 32).
+      lsh_key_size: 12
+      # FLANN LSH multi-probe level; 0 is plain LSH (>= 0).
+      lsh_multi_probe: 1
+
+# Stereo pair selection by sharpness and overlap.
+select:
+  # Frames are downscaled to this width (pixels) for scoring and tracking.
+  analysis_width_px: 320
+  # Select a new pair when the overlap with the last selected one drops to this fraction.
+  target_overlap: 0.7
+  # Candidates are gathered while the overlap is within target_overlap +- this margin.
+  window_overlap_margin: 0.1
+  # Bound on the candidate window in frames (the caller buffers this many frames).
+  max_window_frames: 30
+  # A frame is blurred when its sharpness is below this fraction of the running level.
+  blur_ratio: 0.5
+  # Time constant (seconds) of the running sharpness level; slow enough to ignore blur stretches,
+  # fast enough to follow turbidity.
+  running_level_s: 3
+  # Fraction of the normal running-level update that a blurred frame applies (so a long blur
+  # stretch pulls the level down only slowly, yet a lasting drop is followed eventually).
+  blurred_level_weight: 0.1
+  # Mean grey (0-255) of either camera below this: black frame.
+  black_level: 10
+  # Mean absolute grey difference to the previous frame, in either camera, below this: frozen.
+  frozen_diff: 0.5
+  # Aperture of the Laplacian used for sharpness (1 is the 3x3 four-neighbour kernel; 1|3|5|7).
+  laplacian_ksize: 1
+  # Motion model fitted to the tracked corners.
+  motion_model: similarity
+  # Corners seeded on each selected left image for tracking.
+  max_track_points: 300
+  # Corner quality relative to the strongest corner (goodFeaturesToTrack qualityLevel).
+  corner_quality: 0.01
+  # Minimum distance between seeded corners, in analysis pixels.
+  corner_min_distance_px: 6
+  # Side of the Lucas-Kanade search window, in analysis pixels (odd).
+  flow_window_px: 21
+  # Pyramid levels of the Lucas-Kanade tracker above the base image.
+  flow_pyramid_levels: 3
+  # A corner is dropped when tracking it back lands farther than this (analysis pixels).
+  forward_backward_px: 1
+  # RANSAC inlier threshold of the motion fit, in analysis pixels.
+  ransac_threshold_px: 2
+  # Fewer tracked inlier corners than this: tracking is lost (overlap unknown).
+  min_tracked_points: 15
+
+# Scheduling and outputs of whole-dive runs.
+run:
+  # Worker threads of the flow graph's arena; 0 uses every core.
+  threads: 0
+  # Stereo pairs in flight between the source and the sink (bounds memory, not the dive length).
+  max_pairs_in_flight: 4
+  # Seconds between plain progress lines when stderr is not a terminal.
+  progress_interval_s: 5
+  # Write each pair's valid points to pairs/<index>/points.ply.
+  write_pair_points: true

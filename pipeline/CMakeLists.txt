@@ -1,10 +1,13 @@
 # The pipeline layer: configuration, commands and (later) the oneTBB flow graph. The CLI
 # executable on top stays thin: cli/main.cc lists the subcommands, cli/*_cli.cc hold their flags.
-add_library(reefmesh_pipeline STATIC config.cc enhance_command.cc pair_command.cc)
+add_library(reefmesh_pipeline STATIC config.cc enhance_command.cc pair_command.cc dive_source.cc
+  run_command.cc progress.cc)
 target_include_directories(reefmesh_pipeline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_reconstruct reefmesh_enhance reefmesh_io reefmesh_util)
+target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_reconstruct reefmesh_sync reefmesh_select
+  reefmesh_enhance reefmesh_io reefmesh_util TBB::tbb spdlog::spdlog)
 
-add_executable(reefmesh cli/main.cc cli/command.cc cli/enhance_cli.cc cli/pair_cli.cc cli/config_cli.cc)
+add_executable(reefmesh cli/main.cc cli/command.cc cli/enhance_cli.cc cli/pair_cli.cc cli/config_cli.cc
+  cli/run_cli.cc)
 set_target_properties(reefmesh PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 target_link_libraries(reefmesh PRIVATE reefmesh_pipeline CLI11::CLI11 spdlog::spdlog)
 

@@ -14,6 +14,17 @@ YAML::Node LoadConfigTree(const std::string& config_path, const std::vector<std:
   return root;
 }
 
+Status Config::Check() const {
+  const std::pair<const char*, Status> checks[] = {
+      {"", pair.Check()},           {"video.", video.Check()}, {"sync.", sync.Check()},
+      {"select.", select.Check()}, {"run.", run.Check()},
+  };
+  for (const auto& [prefix, status] : checks) {
+    if (!status.ok()) return status.WithPrefix(prefix);
+  }
+  return Status::Ok();
+}
+
 nlohmann::json ConfigToJson(const Config& config) { return OptionsToJson(config); }
 
 }  // namespace reefmesh

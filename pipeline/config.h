@@ -7,7 +7,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include "io/video_reader.h"
 #include "reconstruct/pair_reconstruction.h"
+#include "run_options.h"
+#include "select/pair_selector.h"
+#include "sync/sync.h"
 #include "util/options_io.h"
 #include "util/status.h"
 
@@ -16,11 +20,23 @@ namespace reefmesh {
 struct Config {
   // The per-pair stages; their sections (enhance, features, match, ...) sit at the top level.
   PairOptions pair;
+  // Video decoding.
+  VideoReaderOptions video;
+  // Synchronisation of the right camera to the left.
+  SyncOptions sync;
+  // Stereo pair selection by sharpness and overlap.
+  SelectOptions select;
+  // Scheduling and outputs of whole-dive runs.
+  RunOptions run;
 
-  Status Check() const { return pair.Check(); }
+  Status Check() const;
   template <typename V>
   void Visit(V& v) {
     pair.Visit(v);
+    v("video", video);
+    v("sync", sync);
+    v("select", select);
+    v("run", run);
   }
 };
 

@@ -59,3 +59,6 @@ reefmesh_test(synth_dive_test SOURCES synth/dive_test.cc
   DEPS reefmesh_pipeline opencv_videoio opencv_features2d opencv_imgproc)
 add_dependencies(synth_dive_test reefmesh)
 reefmesh_test(video_writer_test SOURCES io/video_writer_test.cc DEPS reefmesh_io opencv_videoio PkgConfig::FFMPEG)
+
+# reefmesh run, the whole-dive flow graph.
+reefmesh_test(run_command_test SOURCES pipeline/run_command_test.cc DEPS reefmesh_pipeline PkgConfig::FFMPEG)

@@ -36,6 +36,8 @@ Command RegisterSynthCommand(CLI::App& app);
 Command RegisterEvalCommand(CLI::App& app);
 Command RegisterPairCommand(CLI::App& app);
 Command RegisterConfigCommand(CLI::App& app);
+Command RegisterRunCommand(CLI::App& app);
+Command RegisterExtractCommand(CLI::App& app);
 Command RegisterCalibrateCommand(CLI::App& app);
 
 }  // namespace reefmesh

@@ -36,6 +36,8 @@ int Main(int argc, char** argv) {
   commands.push_back(RegisterSynthCommand(app));
   commands.push_back(RegisterEvalCommand(app));
   commands.push_back(RegisterPairCommand(app));
+  commands.push_back(RegisterRunCommand(app));
+  commands.push_back(RegisterExtractCommand(app));
   commands.push_back(RegisterConfigCommand(app));
   commands.push_back(RegisterCalibrateCommand(app));
 

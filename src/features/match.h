@@ -33,7 +33,7 @@ struct MatchOptions {
   // Ratio of the ratio test, in (0, 1]; smaller is stricter.
   double ratio = 0.8;
   // Mutual check: keep left i -> right j only if j's nearest left neighbour is i.
-  bool cross_check = true;
+  bool cross_check = false;
   // FLANN k-d forest size for float descriptors (>= 1).
   int flann_trees = 4;
   // FLANN leaves visited per query; more is more exact and slower (>= 1).

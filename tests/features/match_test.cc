@@ -59,6 +59,7 @@ TEST(MatchFeaturesTest, RecoversTheShiftOfAShiftedCopy) {
     for (MatcherType matcher : {MatcherType::kBruteForce, MatcherType::kFlann}) {
       MatchOptions o;
       o.matcher = matcher;
+      o.cross_check = true;  // ratio test and mutual check together
       const MatchResult m = MatchFeatures(l, r, o);
       const std::string what = EnumToString(type) + "/" + EnumToString(matcher);
       EXPECT_GE(m.matches.size(), 50u) << what;

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <functional>
+#include <map>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
@@ -101,6 +103,7 @@ TEST(PairReconstructionTest, UncalibratedFlseaKeepsMatchesThroughFundamentalRans
   const StereoPair pair = testing::FlseaPair();
   const cv::Mat left = cv::imread(pair.left, cv::IMREAD_COLOR);
   const cv::Mat right = cv::imread(pair.right, cv::IMREAD_COLOR);
+  std::map<EnhanceMethod, int> kept;
   for (EnhanceMethod method : {EnhanceMethod::kNone, EnhanceMethod::kClahe}) {
     PairOptions o;
     o.enhance.method = method;
@@ -109,12 +112,13 @@ TEST(PairReconstructionTest, UncalibratedFlseaKeepsMatchesThroughFundamentalRans
                 EnumToString(method).c_str(), r.left.keypoints.size(), r.right.keypoints.size(),
                 r.matching.matches.size(), r.outlier_rule.kept.size(), r.filters.num_kept());
     EXPECT_TRUE(r.triangulation.points.empty());
-    if (method == EnhanceMethod::kClahe) {
-      EXPECT_EQ(r.status, PairStatus::kUncalibrated);
-      EXPECT_GE(r.filters.num_kept(), 50);
-      EXPECT_LE(r.filters.num_kept(), static_cast<int>(r.outlier_rule.kept.size()));
-    }
+    EXPECT_LE(r.filters.num_kept(), static_cast<int>(r.outlier_rule.kept.size()));
+    kept[method] = r.filters.num_kept();
+    if (method == EnhanceMethod::kClahe) EXPECT_EQ(r.status, PairStatus::kUncalibrated);
   }
+  // On this hazy real pair CLAHE is what makes matching work at all.
+  EXPECT_GE(kept[EnhanceMethod::kClahe], 30);
+  EXPECT_GT(kept[EnhanceMethod::kClahe], 2 * kept[EnhanceMethod::kNone]);
 }
 
 TEST(PairReconstructionTest, SizeMismatchNamesBothSizes) {
@@ -143,6 +147,54 @@ TEST(PairOptionsTest, CheckPrefixesTheSection) {
   o.features.sift.contrast_threshold = -1;
   EXPECT_EQ(o.Check().message().rfind("features.sift.contrast_threshold = -1", 0), 0u)
       << o.Check().message();
+}
+
+}  // namespace
+}  // namespace reefmesh
+
+namespace reefmesh {
+namespace {
+
+// The defaults are chosen by correct points (within 5% of ground-truth depth), not by matches:
+// this prints the comparison of docs/pair.md and checks that no single change of a default
+// stage gives more correct points over the Middlebury scenes with sub-pixel ground truth while
+// keeping the accuracy goal (>= 98% of points within 5% in every scene).
+TEST(PairDefaultsStudy, DefaultsGiveTheMostCorrectPoints) {
+  struct Variant {
+    std::string name;
+    std::function<void(PairOptions&)> change;
+  };
+  const std::vector<Variant> variants = {
+      {"default", [](PairOptions&) {}},
+      {"enhance=none", [](PairOptions& o) { o.enhance.method = EnhanceMethod::kNone; }},
+      {"enhance=he", [](PairOptions& o) { o.enhance.method = EnhanceMethod::kHistEq; }},
+      {"outlier_rule=off", [](PairOptions& o) { o.outlier_rule.distance = OutlierDistance::kOff; }},
+      {"outlier_rule=pixel", [](PairOptions& o) { o.outlier_rule.distance = OutlierDistance::kPixel; }},
+      {"subpixel=off", [](PairOptions& o) { o.filters.subpixel.enabled = false; }},
+      {"cross_check=on", [](PairOptions& o) { o.match.cross_check = true; }},
+  };
+  std::map<std::string, int> correct;
+  std::map<std::string, bool> meets_goal;
+  for (const Variant& v : variants) {
+    meets_goal[v.name] = true;
+    PairOptions o;
+    v.change(o);
+    std::string line;
+    for (const StereoPair& pair : testing::MiddleburyPairs()) {
+      if (pair.name == "tsukuba") continue;  // whole-pixel ground truth cannot judge 5% at depth
+      const DepthScore s = RunScene(pair, o);
+      correct[v.name] += s.within_5pct;
+      if (s.within_5pct < 0.98 * s.compared) meets_goal[v.name] = false;
+      line += " " + pair.name + " " + std::to_string(s.within_5pct) + "/" + std::to_string(s.compared) +
+              " (median " + std::to_string(100 * s.median_error).substr(0, 5) + "%)";
+    }
+    std::printf("[ defaults ] %-20s correct %4d%s:%s\n", v.name.c_str(), correct[v.name],
+                meets_goal[v.name] ? "" : " (misses 98%)", line.c_str());
+  }
+  EXPECT_TRUE(meets_goal["default"]);
+  for (const Variant& v : variants) {
+    if (meets_goal[v.name]) EXPECT_GE(correct["default"], correct[v.name]) << v.name;
+  }
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // Whole dives through RenderDive (pipeline/synth_command.h): determinism, the blur list, and the
 // turbid preset defeating raw-frame SIFT. Lives with the synth tests because it tests the layer's
 // output; it links the pipeline library for the parallel renderer.
+#include <unistd.h>
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -28,7 +29,9 @@ const char* const kGroundTruthFiles[] = {
     "gt_surface.ply",    "scene.yaml",      "gt_trajectory_left.txt"};
 
 fs::path FreshDir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("reefmesh_synth_" + name);
+  // ctest runs test cases as parallel processes: the pid keeps their folders apart.
+  const fs::path dir =
+      fs::temp_directory_path() / ("reefmesh_synth_" + std::to_string(getpid()) + "_" + name);
   fs::remove_all(dir);
   return dir;
 }

@@ -1,0 +1,74 @@
+#pragma once
+// The serial front of a whole-dive run: decodes the left and right videos in step (right frame
+// = left frame + sync offset), scores every frame for the pair selector and hands out the
+// selected stereo pairs, numbered in order, with their full-resolution images. Used by `run` and
+// `extract` as the source of their flow graphs.
+
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "io/calibration.h"
+#include "io/video_reader.h"
+#include "select/pair_selector.h"
+#include "sync/sync.h"
+
+namespace reefmesh {
+
+// One selected stereo pair travelling through the graph.
+struct StereoPairItem {
+  int64_t pair_index = 0;   // 0-based, in selection order
+  int64_t left_frame = 0;   // left video frame index
+  int64_t right_frame = 0;  // right video frame index showing the same instant
+  double left_time_s = 0;   // PTS of the left frame
+  Selection selection;      // sharpness and overlap figures
+  cv::Mat left, right;      // BGR8, full resolution
+};
+
+class DiveSource {
+ public:
+  // Opens both videos (InputError for unreadable files, different frame rates, or a size
+  // different from the calibration's), synchronises them (or uses sync.method fixed).
+  DiveSource(const std::vector<std::string>& left_chapters,
+             const std::vector<std::string>& right_chapters, const StereoCalibration& calibration,
+             const VideoReaderOptions& video_options, const SyncOptions& sync_options,
+             const SelectOptions& select_options);
+
+  // The next selected pair, or nullopt at the end of the dive.
+  std::optional<StereoPairItem> Next();
+
+  const SyncResult& sync() const { return sync_; }
+  const VideoInfo& left_info() const { return left_->info(); }
+  const VideoInfo& right_info() const { return right_->info(); }
+  const SelectStats& select_stats() const { return selector_.stats(); }
+  double decoded_time_s() const { return decoded_time_s_; }  // left time decoded so far
+  int64_t frames_decoded() const { return frames_decoded_; }
+
+ private:
+  struct BufferedFrame {
+    int64_t left_frame = 0, right_frame = 0;
+    double time_s = 0;
+    cv::Mat left, right;
+  };
+  bool DecodeOne();  // false at the end of either stream
+  void Emit(const std::vector<Selection>& selections);
+
+  std::unique_ptr<VideoReader> left_, right_;
+  SyncResult sync_;
+  SelectOptions select_options_;
+  PairSelector selector_;
+  std::deque<BufferedFrame> buffer_;   // last frames, enough to serve any selection
+  std::deque<StereoPairItem> ready_;   // selected, not yet handed out
+  VideoFrame right_frame_;             // last right frame read
+  bool right_valid_ = false, finished_ = false;
+  int64_t next_pair_index_ = 0;
+  int64_t frames_decoded_ = 0;
+  double decoded_time_s_ = 0;
+};
+
+}  // namespace reefmesh

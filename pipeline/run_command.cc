@@ -1,0 +1,312 @@
+#include "run_command.h"
+
+#include <sys/resource.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <spdlog/sinks/basic_file_sink.h>
+#include <spdlog/spdlog.h>
+#include <tbb/flow_graph.h>
+#include <tbb/task_arena.h>
+
+#include "dive_source.h"
+#include "io/image_io.h"
+#include "io/ply.h"
+#include "pair_command.h"
+#include "progress.h"
+#include "reefmesh/version.h"
+#include "util/atomic_file.h"
+
+namespace reefmesh {
+namespace fs = std::filesystem;
+
+namespace {
+
+// Set by the signal handler; read by the graph's source. Lock-free atomics are async-signal-safe.
+std::atomic<bool> g_interrupt_requested{false};
+
+extern "C" void OnInterruptSignal(int) { g_interrupt_requested.store(true); }
+
+double PeakRssMb() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss / 1024.0;  // Linux reports kilobytes
+}
+
+const char* kCsvHeader =
+    "pair_index,left_frame,right_frame,left_time_s,sharpness_left,sharpness_right,overlap_prev,"
+    "status,matches,points,keypoints_left,keypoints_right,after_outlier_rule,after_filters,"
+    "mesh_faces";
+
+// What the sink needs of a reconstructed pair (images are dropped as early as possible).
+struct PairOutcome {
+  int64_t pair_index = 0;
+  nlohmann::json row;                // the pairs.csv row, also pairs/<i>/row.json
+  nlohmann::json stats;              // pairs/<i>/stats.json (empty when resumed)
+  std::vector<PlyVertex> points;     // valid points in the pair's left camera frame
+  PairTimings timings;
+  bool resumed = false;
+};
+
+std::string PairDir(const std::string& out_dir, int64_t index) {
+  return (fs::path(out_dir) / "pairs" / std::to_string(index)).string();
+}
+
+std::string CsvLine(const nlohmann::json& r) {
+  std::ostringstream s;
+  s << r["pair_index"] << ',' << r["left_frame"] << ',' << r["right_frame"] << ','
+    << r["left_time_s"].get<double>() << ',' << r["sharpness_left"].get<double>() << ','
+    << r["sharpness_right"].get<double>() << ',' << r["overlap_prev"].get<double>() << ','
+    << r["status"].get<std::string>() << ',' << r["matches"] << ',' << r["points"] << ','
+    << r["keypoints_left"] << ',' << r["keypoints_right"] << ',' << r["after_outlier_rule"] << ','
+    << r["after_filters"] << ',' << r["mesh_faces"];
+  return s.str();
+}
+
+nlohmann::json RowFor(const StereoPairItem& item) {
+  return {{"pair_index", item.pair_index},
+          {"left_frame", item.left_frame},
+          {"right_frame", item.right_frame},
+          {"left_time_s", item.left_time_s},
+          {"sharpness_left", item.selection.sharpness_left},
+          {"sharpness_right", item.selection.sharpness_right},
+          {"overlap_prev", item.selection.overlap_prev}};
+}
+
+// A finished pair from an earlier run of the same dive, if its row matches this selection.
+std::optional<nlohmann::json> ResumedRow(const std::string& out_dir, const StereoPairItem& item) {
+  const fs::path row_path = fs::path(PairDir(out_dir, item.pair_index)) / "row.json";
+  std::ifstream in(row_path);
+  if (!in) return std::nullopt;
+  try {
+    nlohmann::json row = nlohmann::json::parse(in);
+    if (row.at("left_frame") == item.left_frame && row.at("right_frame") == item.right_frame) return row;
+  } catch (const std::exception&) {
+  }
+  return std::nullopt;  // unreadable or from other inputs: recompute
+}
+
+PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib, const Config& config,
+                        const std::string& out_dir) {
+  PairOutcome o;
+  o.pair_index = item.pair_index;
+  if (auto row = ResumedRow(out_dir, item)) {
+    o.row = *row;
+    o.resumed = true;
+    return o;
+  }
+  const PairResult r = ReconstructPair(item.left, item.right, &calib, config.pair);
+  o.timings = r.timings;
+  o.stats = PairStatsJson(r);
+  o.row = RowFor(item);
+  o.row["status"] = EnumToString(r.status);
+  o.row["matches"] = r.matching.matches.size();
+  o.row["points"] = r.num_valid_points();
+  o.row["keypoints_left"] = r.left.keypoints.size();
+  o.row["keypoints_right"] = r.right.keypoints.size();
+  o.row["after_outlier_rule"] = r.outlier_rule.kept.size();
+  o.row["after_filters"] = r.filters.num_kept();
+  o.row["mesh_faces"] = r.mesh.faces.size();
+  o.stats["pair"] = o.row;
+  for (size_t i = 0; i < r.triangulation.points.size(); ++i) {
+    const TriangulatedPoint& p = r.triangulation.points[i];
+    if (p.status != PointStatus::kValid) continue;
+    const cv::Vec3b c = r.colors[i];
+    o.points.push_back({static_cast<float>(p.point_in_left[0]), static_cast<float>(p.point_in_left[1]),
+                        static_cast<float>(p.point_in_left[2]), c[2], c[1], c[0],
+                        static_cast<float>(p.reprojection_error_px)});
+  }
+  return o;
+}
+
+void EnsureDir(const fs::path& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw ProcessingError("cannot create folder " + dir.string() + ": " + ec.message());
+}
+
+std::shared_ptr<spdlog::logger> OpenRunLog(const std::string& out_dir) {
+  auto file = std::make_shared<spdlog::sinks::basic_file_sink_mt>((fs::path(out_dir) / "run.log").string());
+  auto log = std::make_shared<spdlog::logger>("run", file);
+  log->set_pattern("[%Y-%m-%d %H:%M:%S.%e] %l %v");
+  log->flush_on(spdlog::level::info);
+  return log;
+}
+
+}  // namespace
+
+void InstallInterruptHandlers() {
+  std::signal(SIGINT, OnInterruptSignal);
+  std::signal(SIGTERM, OnInterruptSignal);
+}
+
+RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
+  const auto wall_start = std::chrono::steady_clock::now();
+  const StereoCalibration calib = ReadStereoCalibration(args.calib_path);
+  DiveSource source(args.left_chapters, args.right_chapters, calib, config.video, config.sync,
+                    config.select);
+  EnsureDir(fs::path(args.out_dir) / "pairs");
+  auto log = OpenRunLog(args.out_dir);
+  log->info("reefmesh {} run: left {} right {} calib {}", kVersion, args.left_chapters.front(),
+            args.right_chapters.front(), args.calib_path);
+  log->info("sync: {}", source.sync().ToJson().dump());
+  spdlog::info("sync: right camera offset {} frames ({}), confidence {:.2f}", source.sync().offset_frames,
+               EnumToString(source.sync().method), source.sync().confidence);
+
+  const double duration_s = source.left_info().duration_s;
+  ProgressReporter progress(duration_s, config.run.progress_interval_s);
+  std::vector<nlohmann::json> rows;
+  std::map<std::string, int64_t> status_counts;
+  PairTimings total_time;
+  int64_t resumed = 0, total_points = 0;
+  g_interrupt_requested.store(false);
+  bool interrupted = false;
+
+  const int threads = config.run.threads > 0 ? config.run.threads : tbb::this_task_arena::max_concurrency();
+  tbb::task_arena arena(threads);
+  arena.execute([&] {
+    tbb::flow::graph g;
+    tbb::flow::input_node<StereoPairItem> input(g, [&](tbb::flow_control& fc) -> StereoPairItem {
+      if (g_interrupt_requested.load()) {
+        interrupted = true;
+        fc.stop();
+        return {};
+      }
+      std::optional<StereoPairItem> item = source.Next();
+      if (!item) {
+        fc.stop();
+        return {};
+      }
+      return std::move(*item);
+    });
+    tbb::flow::limiter_node<StereoPairItem> limiter(g, config.run.max_pairs_in_flight);
+    tbb::flow::function_node<StereoPairItem, PairOutcome> reconstruct(
+        g, tbb::flow::unlimited,
+        [&](StereoPairItem item) { return Reconstruct(std::move(item), calib, config, args.out_dir); });
+    tbb::flow::sequencer_node<PairOutcome> sequencer(
+        g, [](const PairOutcome& o) { return static_cast<size_t>(o.pair_index); });
+    tbb::flow::function_node<PairOutcome, tbb::flow::continue_msg> sink(
+        g, tbb::flow::serial, [&](const PairOutcome& o) {
+          const std::string dir = PairDir(args.out_dir, o.pair_index);
+          if (!o.resumed) {
+            EnsureDir(dir);
+            WriteTextAtomically(dir + "/stats.json", o.stats.dump(2) + "\n");
+            if (config.run.write_pair_points && !o.points.empty()) WritePointsPly(dir + "/points.ply", o.points);
+            // row.json last: its presence marks the pair finished for a resume.
+            WriteTextAtomically(dir + "/row.json", o.row.dump() + "\n");
+          } else {
+            ++resumed;
+          }
+          rows.push_back(o.row);
+          ++status_counts[o.row["status"].get<std::string>()];
+          total_points += o.row["points"].get<int64_t>();
+          total_time.enhance_ms += o.timings.enhance_ms;
+          total_time.detect_ms += o.timings.detect_ms;
+          total_time.match_ms += o.timings.match_ms;
+          total_time.filter_ms += o.timings.filter_ms;
+          total_time.triangulate_ms += o.timings.triangulate_ms;
+          total_time.mesh_ms += o.timings.mesh_ms;
+          std::string csv = std::string(kCsvHeader) + "\n";
+          for (const auto& r : rows) csv += CsvLine(r) + "\n";
+          WriteTextAtomically((fs::path(args.out_dir) / "pairs.csv").string(), csv);
+          log->info("pair {} left frame {} right frame {}: {} ({} points){}", o.pair_index,
+                    o.row["left_frame"].get<int64_t>(), o.row["right_frame"].get<int64_t>(),
+                    o.row["status"].get<std::string>(), o.row["points"].get<int64_t>(),
+                    o.resumed ? ", resumed" : "");
+          progress.Update(o.row["left_time_s"].get<double>(),
+                          std::to_string(rows.size()) + " pairs, " + std::to_string(total_points) + " points");
+          return tbb::flow::continue_msg();
+        });
+    tbb::flow::make_edge(input, limiter);
+    tbb::flow::make_edge(limiter, reconstruct);
+    tbb::flow::make_edge(reconstruct, sequencer);
+    tbb::flow::make_edge(sequencer, sink);
+    tbb::flow::make_edge(sink, limiter.decrementer());
+    input.activate();
+    g.wait_for_all();  // rethrows an exception from any node after cancelling the graph
+  });
+
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  const RunStatus status = interrupted ? RunStatus::kInterrupted : RunStatus::kComplete;
+  nlohmann::json run;
+  run["status"] = interrupted ? "interrupted" : "complete";
+  run["software"] = {{"name", "reefmesh"}, {"version", kVersion}};
+  run["inputs"] = {{"left", args.left_chapters}, {"right", args.right_chapters}, {"calib", args.calib_path}};
+  run["video"] = {{"width", source.left_info().width},   {"height", source.left_info().height},
+                  {"fps", source.left_info().fps},       {"duration_s", duration_s},
+                  {"frames_decoded", source.frames_decoded()},
+                  {"left_corrupt_packets", source.left_info().corrupt_packets},
+                  {"right_corrupt_packets", source.right_info().corrupt_packets},
+                  {"left_has_audio", source.left_info().has_audio},
+                  {"right_has_audio", source.right_info().has_audio}};
+  run["sync"] = source.sync().ToJson();
+  run["selection"] = source.select_stats().ToJson();
+  run["counts"] = {{"pairs", rows.size()}, {"resumed_pairs", resumed}, {"points", total_points},
+                   {"by_status", status_counts}};
+  run["time_ms"] = {{"enhance", total_time.enhance_ms}, {"detect", total_time.detect_ms},
+                    {"match", total_time.match_ms},     {"filter", total_time.filter_ms},
+                    {"triangulate", total_time.triangulate_ms}, {"mesh", total_time.mesh_ms}};
+  run["wall_s"] = wall_s;
+  run["threads"] = threads;
+  run["real_time_factor"] = wall_s > 0 ? source.decoded_time_s() / wall_s : 0.0;
+  run["peak_rss_mb"] = PeakRssMb();
+  run["options"] = ConfigToJson(config);
+  WriteTextAtomically((fs::path(args.out_dir) / "run.json").string(), run.dump(2) + "\n");
+  progress.Finish("");
+  log->info("{}: {} pairs, {} points, {:.1f} s wall, {:.2f}x real time", run["status"].get<std::string>(),
+            rows.size(), total_points, wall_s, run["real_time_factor"].get<double>());
+  spdlog::info("{}: {} pairs ({} resumed), {} points, {:.1f} s wall, {:.2f}x real time; wrote {}",
+               run["status"].get<std::string>(), rows.size(), resumed, total_points, wall_s,
+               run["real_time_factor"].get<double>(), args.out_dir);
+  return status;
+}
+
+void ExtractPairs(const RunCommandArgs& args, const Config& config, bool rectified) {
+  const StereoCalibration calib = ReadStereoCalibration(args.calib_path);
+  DiveSource source(args.left_chapters, args.right_chapters, calib, config.video, config.sync,
+                    config.select);
+  EnsureDir(fs::path(args.out_dir) / "pairs");
+  cv::Mat map_lx, map_ly, map_rx, map_ry;
+  if (rectified) {
+    const StereoRig rig(calib, config.pair.rectification);
+    const cv::Size size(calib.image_width, calib.image_height);
+    cv::initUndistortRectifyMap(cv::Mat(calib.K1), calib.D1, cv::Mat(rig.rect_from_left()),
+                                cv::Mat(rig.left_projection()), size, CV_32FC1, map_lx, map_ly);
+    cv::initUndistortRectifyMap(cv::Mat(calib.K2), calib.D2, cv::Mat(rig.rect_from_right()),
+                                cv::Mat(rig.right_projection()), size, CV_32FC1, map_rx, map_ry);
+  }
+  std::string csv = "pair_index,left_frame,right_frame,left_time_s,sharpness_left,sharpness_right,"
+                    "overlap_prev,left_image,right_image\n";
+  int64_t count = 0;
+  while (std::optional<StereoPairItem> item = source.Next()) {
+    if (g_interrupt_requested.load()) break;
+    cv::Mat l = item->left, r = item->right;
+    if (rectified) {
+      cv::remap(item->left, l, map_lx, map_ly, cv::INTER_LINEAR);
+      cv::remap(item->right, r, map_rx, map_ry, cv::INTER_LINEAR);
+    }
+    const std::string stem = "pairs/" + std::to_string(item->pair_index);
+    WriteImage((fs::path(args.out_dir) / (stem + "_left.png")).string(), l);
+    WriteImage((fs::path(args.out_dir) / (stem + "_right.png")).string(), r);
+    const nlohmann::json row = RowFor(*item);
+    std::ostringstream line;
+    line << item->pair_index << ',' << item->left_frame << ',' << item->right_frame << ','
+         << item->left_time_s << ',' << row["sharpness_left"].get<double>() << ','
+         << row["sharpness_right"].get<double>() << ',' << row["overlap_prev"].get<double>() << ','
+         << stem << "_left.png," << stem << "_right.png\n";
+    csv += line.str();
+    WriteTextAtomically((fs::path(args.out_dir) / "pairs.csv").string(), csv);
+    ++count;
+  }
+  spdlog::info("extracted {} stereo pairs{} into {}", count, rectified ? " (rectified)" : "", args.out_dir);
+}
+
+}  // namespace reefmesh

@@ -1,0 +1,33 @@
+#pragma once
+// Options of the whole-dive commands (`run`, `extract`): scheduling and outputs.
+
+#include "util/check.h"
+#include "util/status.h"
+
+namespace reefmesh {
+
+struct RunOptions {
+  // Worker threads of the flow graph's arena; 0 uses every core.
+  int threads = 0;
+  // Stereo pairs in flight between the source and the sink (bounds memory, not the dive length).
+  int max_pairs_in_flight = 4;
+  // Seconds between plain progress lines when stderr is not a terminal.
+  double progress_interval_s = 5.0;
+  // Write each pair's valid points to pairs/<index>/points.ply.
+  bool write_pair_points = true;
+
+  Status Check() const {
+    return FirstError({CheckRange("threads", threads, 0, 1024),
+                       CheckRange("max_pairs_in_flight", max_pairs_in_flight, 1, 1024),
+                       CheckPositive("progress_interval_s", progress_interval_s)});
+  }
+  template <typename V>
+  void Visit(V& v) {
+    v("threads", threads);
+    v("max_pairs_in_flight", max_pairs_in_flight);
+    v("progress_interval_s", progress_interval_s);
+    v("write_pair_points", write_pair_points);
+  }
+};
+
+}  // namespace reefmesh
