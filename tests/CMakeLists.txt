@@ -22,7 +22,7 @@ add_dependencies(cli_test reefmesh)
 # Per-pair pipeline layers (issue 3). Each list is owned by that layer's author.
 set(FEATURES_TEST_SOURCES features/detect_test.cc features/match_test.cc features/outlier_rule_test.cc)
 set(GEOMETRY_TEST_SOURCES geometry/stereo_rig_test.cc geometry/triangulation_test.cc geometry/match_filter_test.cc geometry/subpixel_test.cc geometry/middlebury_test.cc)
-set(MESH_TEST_SOURCES mesh/delaunay_surface_test.cc)
+set(MESH_TEST_SOURCES mesh/delaunay_surface_test.cc mesh/reef_metrics_test.cc)
 reefmesh_test(features_test SOURCES ${FEATURES_TEST_SOURCES} DEPS reefmesh_features opencv_imgcodecs)
 reefmesh_test(geometry_test SOURCES ${GEOMETRY_TEST_SOURCES} DEPS reefmesh_geometry opencv_imgcodecs)
 reefmesh_test(mesh_test SOURCES ${MESH_TEST_SOURCES} DEPS reefmesh_mesh)
@@ -62,3 +62,6 @@ reefmesh_test(video_writer_test SOURCES io/video_writer_test.cc DEPS reefmesh_io
 
 # reefmesh run, the whole-dive flow graph.
 reefmesh_test(run_command_test SOURCES pipeline/run_command_test.cc DEPS reefmesh_pipeline PkgConfig::FFMPEG)
+
+# reefmesh study (study owner).
+reefmesh_test(study_test SOURCES pipeline/study_command_test.cc study/depth_truth_test.cc DEPS reefmesh_pipeline opencv_imgcodecs)
