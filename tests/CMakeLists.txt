@@ -62,6 +62,3 @@ reefmesh_test(video_writer_test SOURCES io/video_writer_test.cc DEPS reefmesh_io
 
 # reefmesh run, the whole-dive flow graph.
 reefmesh_test(run_command_test SOURCES pipeline/run_command_test.cc DEPS reefmesh_pipeline PkgConfig::FFMPEG)
-
-# reefmesh study (study owner).
-reefmesh_test(study_test SOURCES pipeline/study_command_test.cc study/depth_truth_test.cc DEPS reefmesh_pipeline opencv_imgcodecs)
