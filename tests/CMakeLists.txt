@@ -22,10 +22,10 @@ add_dependencies(cli_test reefmesh)
 # Per-pair pipeline layers (issue 3). Each list is owned by that layer's author.
 set(FEATURES_TEST_SOURCES features/detect_test.cc features/match_test.cc features/outlier_rule_test.cc)
 set(GEOMETRY_TEST_SOURCES geometry/stereo_rig_test.cc geometry/triangulation_test.cc geometry/match_filter_test.cc geometry/subpixel_test.cc geometry/middlebury_test.cc)
-set(MESH_TEST_SOURCES mesh/delaunay_surface_test.cc mesh/reef_metrics_test.cc)
+set(MESH_TEST_SOURCES mesh/delaunay_surface_test.cc mesh/reef_metrics_test.cc mesh/preview_test.cc)
 reefmesh_test(features_test SOURCES ${FEATURES_TEST_SOURCES} DEPS reefmesh_features opencv_imgcodecs)
 reefmesh_test(geometry_test SOURCES ${GEOMETRY_TEST_SOURCES} DEPS reefmesh_geometry opencv_imgcodecs)
-reefmesh_test(mesh_test SOURCES ${MESH_TEST_SOURCES} DEPS reefmesh_mesh)
+reefmesh_test(mesh_test SOURCES ${MESH_TEST_SOURCES} DEPS reefmesh_mesh opencv_imgcodecs)
 
 reefmesh_test(reconstruct_test SOURCES reconstruct/pair_reconstruction_test.cc DEPS reefmesh_reconstruct opencv_imgcodecs)
 
