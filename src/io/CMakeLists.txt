@@ -13,3 +13,6 @@ target_link_libraries(reefmesh_io PRIVATE PkgConfig::MATIO)
 # FFmpeg video encoding (synth layer's owner).
 target_sources(reefmesh_io PRIVATE video_writer.cc)
 target_link_libraries(reefmesh_io PRIVATE PkgConfig::FFMPEG)
+# COLMAP text model export (metrics owner).
+target_sources(reefmesh_io PRIVATE colmap_model.cc)
+target_link_libraries(reefmesh_io PUBLIC Eigen3::Eigen)
