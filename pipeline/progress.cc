@@ -3,12 +3,17 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <utility>
 
 namespace reefmesh {
 
-ProgressReporter::ProgressReporter(double total_s, double interval_s)
-    : total_s_(total_s), interval_s_(interval_s), tty_(isatty(STDERR_FILENO) != 0),
-      start_(std::chrono::steady_clock::now()), last_(start_) {}
+ProgressReporter::ProgressReporter(double total_s, double interval_s, std::string unit)
+    : total_s_(total_s),
+      interval_s_(interval_s),
+      unit_(std::move(unit)),
+      tty_(isatty(STDERR_FILENO) != 0),
+      start_(std::chrono::steady_clock::now()),
+      last_(start_) {}
 
 void ProgressReporter::Update(double done_s, const std::string& text) {
   const auto now = std::chrono::steady_clock::now();
@@ -22,11 +27,12 @@ void ProgressReporter::Update(double done_s, const std::string& text) {
   if (tty_) {
     constexpr int kWidth = 30;
     const int filled = static_cast<int>(fraction * kWidth);
-    std::fprintf(stderr, "\r[%-*s] %5.1f%%  %.0f/%.0f s of video  ETA %4.0f s  %s   ", kWidth,
-                 std::string(filled, '#').c_str(), 100 * fraction, done_s, total_s_, eta, text.c_str());
+    std::fprintf(stderr, "\r[%-*s] %5.1f%%  %.0f/%.0f %s  ETA %4.0f s  %s   ", kWidth,
+                 std::string(filled, '#').c_str(), 100 * fraction, done_s, total_s_, unit_.c_str(),
+                 eta, text.c_str());
   } else {
-    std::fprintf(stderr, "progress %.1f%% (%.0f/%.0f s of video), elapsed %.0f s, ETA %.0f s, %s\n",
-                 100 * fraction, done_s, total_s_, elapsed, eta, text.c_str());
+    std::fprintf(stderr, "progress %.1f%% (%.0f/%.0f %s), elapsed %.0f s, ETA %.0f s, %s\n",
+                 100 * fraction, done_s, total_s_, unit_.c_str(), elapsed, eta, text.c_str());
   }
   std::fflush(stderr);
 }

@@ -9,8 +9,9 @@ namespace reefmesh {
 
 class ProgressReporter {
  public:
-  // total_s: the dive's duration (progress is measured in video seconds decoded).
-  ProgressReporter(double total_s, double interval_s);
+  // total_s: the dive's duration (progress is measured in video seconds decoded); `unit` names
+  // what is counted when it is not seconds of video (the study counts grid cells).
+  ProgressReporter(double total_s, double interval_s, std::string unit = "s of video");
   // Reports `done_s` of `total_s` with a short status text; cheap to call often.
   void Update(double done_s, const std::string& text);
   // Ends the bar's line on a terminal.
@@ -18,6 +19,7 @@ class ProgressReporter {
 
  private:
   double total_s_, interval_s_;
+  std::string unit_;
   bool tty_;
   std::chrono::steady_clock::time_point start_, last_;
 };

@@ -2,12 +2,11 @@
 // How a subcommand plugs into the CLI: each command file defines one Register function that adds
 // its CLI11 subcommand and returns the action to run when it was chosen. main.cc lists them.
 
+#include <CLI/CLI.hpp>
 #include <functional>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <CLI/CLI.hpp>
 
 namespace reefmesh {
 
@@ -31,6 +30,10 @@ struct Command {
 void AddFlagOverride(const CLI::App* cmd, const char* flag, const std::string& key,
                      const std::string& value, std::vector<std::string>& sets);
 
+// Converts a --tiles value "RxC" (MATLAB NumTiles order: rows first) into a YAML list "[R, C]";
+// InputError otherwise.
+std::string ParseTilesFlag(const std::string& text);
+
 Command RegisterEnhanceCommand(CLI::App& app);
 Command RegisterSynthCommand(CLI::App& app);
 Command RegisterEvalCommand(CLI::App& app);
@@ -39,5 +42,6 @@ Command RegisterConfigCommand(CLI::App& app);
 Command RegisterRunCommand(CLI::App& app);
 Command RegisterExtractCommand(CLI::App& app);
 Command RegisterCalibrateCommand(CLI::App& app);
+Command RegisterStudyCommand(CLI::App& app);
 
 }  // namespace reefmesh

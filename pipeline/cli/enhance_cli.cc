@@ -6,23 +6,6 @@
 namespace reefmesh {
 namespace {
 
-// Converts "RxC" (MATLAB NumTiles order: rows first) into a YAML list "[R, C]".
-std::string ParseTiles(const std::string& text) {
-  const size_t x = text.find_first_of("xX");
-  try {
-    if (x != std::string::npos) {
-      size_t used_r = 0, used_c = 0;
-      const int r = std::stoi(text.substr(0, x), &used_r);
-      const int c = std::stoi(text.substr(x + 1), &used_c);
-      if (used_r == x && used_c == text.size() - x - 1) {
-        return "[" + std::to_string(r) + ", " + std::to_string(c) + "]";
-      }
-    }
-  } catch (const std::exception&) {
-  }
-  throw InputError("--tiles " + text + ": expected ROWSxCOLS, e.g. 8x8 (MATLAB NumTiles order)");
-}
-
 struct EnhanceFlags {
   ConfigFlags config;
   EnhanceCommandArgs args;
@@ -43,8 +26,10 @@ Command RegisterEnhanceCommand(CLI::App& app) {
   cmd->add_option("--in", f->args.in_path, "Input image (grey or colour, 8 or 16 bit)")->required();
   cmd->add_option("--out", f->args.out_path, "Output image; format from the extension")->required();
   cmd->add_option("--method", f->method, "none|he|stretch|clahe (default clahe)");
-  cmd->add_option("--distribution", f->distribution, "uniform|exponential|rayleigh (default uniform)");
-  cmd->add_option("--alpha", f->alpha, "Distribution parameter for exponential/rayleigh (default 0.4)")
+  cmd->add_option("--distribution", f->distribution,
+                  "uniform|exponential|rayleigh (default uniform)");
+  cmd->add_option("--alpha", f->alpha,
+                  "Distribution parameter for exponential/rayleigh (default 0.4)")
       ->check(CLI::Number);
   cmd->add_option("--clip-limit", f->clip_limit, "Contrast limit in [0, 1] (default 0.01)")
       ->check(CLI::Number);
@@ -56,11 +41,12 @@ Command RegisterEnhanceCommand(CLI::App& app) {
   return {cmd, [cmd, f] {
             std::vector<std::string> sets = f->config.overrides;
             AddFlagOverride(cmd, "--method", "enhance.method", f->method, sets);
-            AddFlagOverride(cmd, "--distribution", "enhance.clahe.distribution", f->distribution, sets);
+            AddFlagOverride(cmd, "--distribution", "enhance.clahe.distribution", f->distribution,
+                            sets);
             AddFlagOverride(cmd, "--alpha", "enhance.clahe.alpha", f->alpha, sets);
             AddFlagOverride(cmd, "--clip-limit", "enhance.clahe.clip_limit", f->clip_limit, sets);
             if (cmd->count("--tiles") > 0) {
-              sets.push_back("enhance.clahe.num_tiles=" + ParseTiles(f->tiles));
+              sets.push_back("enhance.clahe.num_tiles=" + ParseTilesFlag(f->tiles));
             }
             AddFlagOverride(cmd, "--nbins", "enhance.clahe.nbins", f->nbins, sets);
             AddFlagOverride(cmd, "--range", "enhance.clahe.range", f->range, sets);

@@ -40,6 +40,7 @@ int Main(int argc, char** argv) {
   commands.push_back(RegisterExtractCommand(app));
   commands.push_back(RegisterConfigCommand(app));
   commands.push_back(RegisterCalibrateCommand(app));
+  commands.push_back(RegisterStudyCommand(app));
 
   try {
     app.parse(argc, argv);

@@ -1,8 +1,8 @@
 #include "reconstruct/pair_reconstruction.h"
 
 #include <chrono>
-
 #include <opencv2/imgproc.hpp>
+#include <utility>
 
 namespace reefmesh {
 namespace {
@@ -19,7 +19,9 @@ class StageTimer {
   std::chrono::steady_clock::time_point start_;
 };
 
-std::string SizeText(const cv::Size& s) { return std::to_string(s.width) + "x" + std::to_string(s.height); }
+std::string SizeText(const cv::Size& s) {
+  return std::to_string(s.width) + "x" + std::to_string(s.height);
+}
 
 cv::Vec3b ColorAt(const cv::Mat& image, const cv::Point2d& p) {
   const int x = std::clamp(static_cast<int>(std::lround(p.x)), 0, image.cols - 1);
@@ -41,10 +43,14 @@ cv::Vec3b ColorAt(const cv::Mat& image, const cv::Point2d& p) {
 
 Status PairOptions::Check() const {
   const std::pair<const char*, Status> checks[] = {
-      {"enhance.", enhance.Check()},        {"features.", features.Check()},
-      {"match.", match.Check()},            {"outlier_rule.", outlier_rule.Check()},
-      {"filters.", filters.Check()},        {"rectification.", rectification.Check()},
-      {"triangulate.", triangulate.Check()}, {"mesh.", mesh.Check()},
+      {"enhance.", enhance.Check()},
+      {"features.", features.Check()},
+      {"match.", match.Check()},
+      {"outlier_rule.", outlier_rule.Check()},
+      {"filters.", filters.Check()},
+      {"rectification.", rectification.Check()},
+      {"triangulate.", triangulate.Check()},
+      {"mesh.", mesh.Check()},
   };
   for (const auto& [prefix, status] : checks) {
     if (!status.ok()) return status.WithPrefix(prefix);
@@ -60,13 +66,12 @@ cv::Mat ToGray8(const cv::Mat& image) {
   return gray;
 }
 
-PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
-                           const StereoCalibration* calibration, const PairOptions& options) {
-  options.Check().ThrowIfInvalid();
+void CheckPairImages(const cv::Mat& left, const cv::Mat& right,
+                     const StereoCalibration* calibration) {
   if (left.empty() || right.empty()) throw InputError("stereo pair: an image is empty");
   if (left.size() != right.size()) {
-    throw InputError("stereo pair: left image is " + SizeText(left.size()) + " but right image is " +
-                     SizeText(right.size()));
+    throw InputError("stereo pair: left image is " + SizeText(left.size()) +
+                     " but right image is " + SizeText(right.size()));
   }
   if (calibration != nullptr) {
     const cv::Size calib_size(calibration->image_width, calibration->image_height);
@@ -75,23 +80,47 @@ PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
                        " but the calibration is for " + SizeText(calib_size));
     }
   }
-  PairResult r;
+}
+
+PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
+                           const StereoCalibration* calibration, const PairOptions& options) {
+  options.Check().ThrowIfInvalid();
+  CheckPairImages(left, right, calibration);
 
   StageTimer t_enhance;
   const cv::Mat left_gray = ToGray8(left), right_gray = ToGray8(right);
   const cv::Mat left_enh = Enhance(left_gray, options.enhance);
   const cv::Mat right_enh = Enhance(right_gray, options.enhance);
-  r.timings.enhance_ms = t_enhance.ElapsedMs();
+  const double enhance_ms = t_enhance.ElapsedMs();
 
   StageTimer t_detect;
-  r.left = DetectFeatures(left_enh, options.features);
-  r.right = DetectFeatures(right_enh, options.features);
-  r.timings.detect_ms = t_detect.ElapsedMs();
+  Features left_features = DetectFeatures(left_enh, options.features);
+  Features right_features = DetectFeatures(right_enh, options.features);
+  const double detect_ms = t_detect.ElapsedMs();
+
+  PairResult r =
+      ReconstructFromFeatures(left, right, left_gray, right_gray, std::move(left_features),
+                              std::move(right_features), calibration, options);
+  r.timings.enhance_ms = enhance_ms;
+  r.timings.detect_ms = detect_ms;
+  return r;
+}
+
+PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
+                                   const cv::Mat& left_gray, const cv::Mat& right_gray,
+                                   Features left_features, Features right_features,
+                                   const StereoCalibration* calibration,
+                                   const PairOptions& options) {
+  options.Check().ThrowIfInvalid();
+  CheckPairImages(left, right, calibration);
+  PairResult r;
+  r.left = std::move(left_features);
+  r.right = std::move(right_features);
 
   StageTimer t_match;
   r.matching = MatchFeatures(r.left, r.right, options.match);
-  r.outlier_rule =
-      ApplyOutlierRule(r.matching.matches, r.left.keypoints, r.right.keypoints, options.outlier_rule);
+  r.outlier_rule = ApplyOutlierRule(r.matching.matches, r.left.keypoints, r.right.keypoints,
+                                    options.outlier_rule);
   r.timings.match_ms = t_match.ElapsedMs();
 
   StageTimer t_filter;
@@ -128,7 +157,8 @@ PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
   r.timings.triangulate_ms = t_tri.ElapsedMs();
 
   StageTimer t_mesh;
-  if (r.num_valid_points() >= 3) r.mesh = BuildDelaunaySurface(r.left_px, r.triangulation, options.mesh);
+  if (r.num_valid_points() >= 3)
+    r.mesh = BuildDelaunaySurface(r.left_px, r.triangulation, options.mesh);
   r.timings.mesh_ms = t_mesh.ElapsedMs();
 
   if (r.left_px.empty()) {

@@ -5,11 +5,10 @@
 // flow graph all call ReconstructPair.
 
 #include <array>
+#include <opencv2/core/mat.hpp>
 #include <span>
 #include <string>
 #include <vector>
-
-#include <opencv2/core/mat.hpp>
 
 #include "enhance/enhance.h"
 #include "features/detect.h"
@@ -81,16 +80,16 @@ struct PairTimings {
 struct PairResult {
   PairStatus status = PairStatus::kNoMatches;
   Features left, right;
-  MatchResult matching;                // after ratio test / cross check
-  OutlierRuleResult outlier_rule;      // the paper's rule over matching.matches
-  std::vector<int> filtered_match;     // index into matching.matches of each filter input
-  GeometricFilterResult filters;       // over the rule's survivors
-  std::vector<int> triangulated_match; // index into matching.matches of each triangulated point
-  std::vector<cv::Point2d> left_px;    // left image position of each triangulated point
-  std::vector<cv::Point2d> right_px;   // right image position (refined) of each point
-  TriangulationResult triangulation;   // one per filter survivor
-  std::vector<cv::Vec3b> colors;       // BGR colour of each point, from the original left image
-  SurfaceMesh mesh;                    // faces index the triangulated points
+  MatchResult matching;                 // after ratio test / cross check
+  OutlierRuleResult outlier_rule;       // the paper's rule over matching.matches
+  std::vector<int> filtered_match;      // index into matching.matches of each filter input
+  GeometricFilterResult filters;        // over the rule's survivors
+  std::vector<int> triangulated_match;  // index into matching.matches of each triangulated point
+  std::vector<cv::Point2d> left_px;     // left image position of each triangulated point
+  std::vector<cv::Point2d> right_px;    // right image position (refined) of each point
+  TriangulationResult triangulation;    // one per filter survivor
+  std::vector<cv::Vec3b> colors;        // BGR colour of each point, from the original left image
+  SurfaceMesh mesh;                     // faces index the triangulated points
   PairTimings timings;
 
   int num_valid_points() const { return triangulation.count(PointStatus::kValid); }
@@ -103,6 +102,24 @@ struct PairResult {
 // or for options that fail Check().
 PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
                            const StereoCalibration* calibration, const PairOptions& options);
+
+// The stages of ReconstructPair, for callers that reuse enhancement and detection across runs
+// (the study detects once per image, enhancement and detector and matches many times).
+
+// Throws InputError when the images are empty, differ in size from each other or from the
+// calibration (naming both sizes).
+void CheckPairImages(const cv::Mat& left, const cv::Mat& right,
+                     const StereoCalibration* calibration);
+
+// Everything after detection: matching, the paper's rule, geometric filters (sub-pixel refinement
+// on `left_gray` / `right_gray`, the grey 8-bit originals from ToGray8), triangulation and the
+// surface. `left` and `right` are the original images (colours). Fills every timing but
+// enhance_ms and detect_ms. ReconstructPair = ToGray8 + Enhance + DetectFeatures + this.
+PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
+                                   const cv::Mat& left_gray, const cv::Mat& right_gray,
+                                   Features left_features, Features right_features,
+                                   const StereoCalibration* calibration,
+                                   const PairOptions& options);
 
 // Grey 8-bit version of an enhanced image, as the detectors take it.
 cv::Mat ToGray8(const cv::Mat& image);
