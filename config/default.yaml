@@ -327,3 +327,84 @@ run:
   progress_interval_s: 5
   # Write each pair's valid points to pairs/<index>/points.ply.
   write_pair_points: true
+  # Write the map's mesh, points and trajectory every this many pairs (0: at the end only), so
+  # that a user can look at the map mid-dive.
+  snapshot_every_pairs: 10
+
+# Dense points by semi-global matching, fused into the map between the features.
+dense:
+  # Compute dense points and fuse them into the map.
+  enabled: true
+  # Matching resolution as a fraction of the recorded images, in (0, 1].
+  scale: 0.5
+  # Nearest depth searched, metres (sets SGBM's largest disparity).
+  min_depth_m: 0.7
+  # Farthest depth searched, metres (sets SGBM's smallest disparity).
+  max_depth_m: 6
+  # SGBM matching block side, pixels (odd).
+  block_size: 5
+  # SGBM uniqueness margin, percent: the best cost must beat the second best by this much.
+  uniqueness_ratio: 10
+  # Speckle filter: connected disparity regions smaller than this many pixels are dropped...
+  speckle_window_px: 100
+  # ...where neighbours differ by at most this many disparity pixels.
+  speckle_range_px: 2
+  # Largest left-right disparity disagreement, pixels at the matching resolution.
+  max_lr_difference_px: 1
+  # Keep one point per this many pixels in each direction of the matching resolution.
+  sample_stride_px: 2
+
+# The growing map: registration, bundle adjustment, fusion.
+map:
+  # Registration of each pair to the map.
+  registration:
+    # Register against the landmarks seen in the last this many registered pairs.
+    window_pairs: 3
+    # Lowe ratio of descriptor matches between the new pair's points and the landmarks.
+    ratio: 0.8
+    # A pair with fewer valid points is not added to the map.
+    min_points: 10
+    # Fewer PnP inliers than this: tracking is lost and a new segment starts.
+    min_inliers: 20
+    # RANSAC inlier threshold, original left pixels.
+    ransac_threshold_px: 2
+    # RANSAC iteration limit (seeded, so runs repeat exactly).
+    ransac_iterations: 1000
+    # RANSAC confidence in (0, 1).
+    ransac_confidence: 0.999
+    # An inlier joins the landmark's track only if the pair's own 3D point (stereo or dense) lies
+    # within this fraction of its depth from the landmark (guards tracks against repeated
+    # texture).
+    max_track_disagreement: 0.03
+    # Keypoints with a dense depth (no stereo match) that become landmarks, per pair, strongest
+    # first: they give registration many more 2D-3D matches than the stereo points alone.
+    max_dense_landmarks: 1500
+  # Windowed bundle adjustment.
+  bundle_adjustment:
+    # Refine the last pairs' poses and landmarks after each registration.
+    enabled: true
+    # Poses refined: the last this many registered pairs, of which the oldest stays fixed.
+    window_pairs: 5
+    # Levenberg-Marquardt iteration limit per adjustment.
+    max_iterations: 15
+    # Huber loss scale, pixels: observations beyond it count linearly, not quadratically.
+    huber_px: 1
+  # Fusion of points into the height map and its mesh.
+  fusion:
+    # Side of one map cell on the seafloor plane, metres (bounds the mesh density).
+    cell_size_m: 0.02
+    # A cell becomes a mesh vertex once its accepted samples weigh this much.
+    min_cell_weight: 1
+    # Samples a cell needs before it rejects outliers.
+    outlier_min_samples: 3
+    # A sample is rejected when its height is more than this many standard deviations from the
+    # cell's mean...
+    outlier_sigmas: 3
+    # ...and more than this far from it, metres (noise floor, so tight cells do not reject noise).
+    outlier_min_m: 0.01
+    # Drop a mesh triangle whose longest 3D edge exceeds this many cell sizes (holes stay holes).
+    max_edge_cells: 3
+  # Fusion weight of a landmark per pair that saw it.
+  landmark_weight: 1
+  # Fusion weight of one dense (semi-global matching) point.
+  dense_weight: 0.25

@@ -1,9 +1,9 @@
 # The pipeline layer: configuration, commands and (later) the oneTBB flow graph. The CLI
 # executable on top stays thin: cli/main.cc lists the subcommands, cli/*_cli.cc hold their flags.
 add_library(reefmesh_pipeline STATIC config.cc enhance_command.cc pair_command.cc dive_source.cc
-  run_command.cc progress.cc)
+  run_command.cc progress.cc pair_checkpoint.cc)
 target_include_directories(reefmesh_pipeline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_reconstruct reefmesh_sync reefmesh_select
+target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_sfm reefmesh_reconstruct reefmesh_sync reefmesh_select
   reefmesh_enhance reefmesh_io reefmesh_util TBB::tbb spdlog::spdlog)
 
 add_executable(reefmesh cli/main.cc cli/command.cc cli/enhance_cli.cc cli/pair_cli.cc cli/config_cli.cc

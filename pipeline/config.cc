@@ -18,6 +18,7 @@ Status Config::Check() const {
   const std::pair<const char*, Status> checks[] = {
       {"", pair.Check()},           {"video.", video.Check()}, {"sync.", sync.Check()},
       {"select.", select.Check()}, {"run.", run.Check()},
+      {"dense.", dense.Check()},   {"map.", map.Check()},
   };
   for (const auto& [prefix, status] : checks) {
     if (!status.ok()) return status.WithPrefix(prefix);

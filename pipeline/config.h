@@ -10,7 +10,9 @@
 #include "io/video_reader.h"
 #include "reconstruct/pair_reconstruction.h"
 #include "run_options.h"
+#include "geometry/dense_stereo.h"
 #include "select/pair_selector.h"
+#include "sfm/map_builder.h"
 #include "sync/sync.h"
 #include "util/options_io.h"
 #include "util/status.h"
@@ -28,6 +30,10 @@ struct Config {
   SelectOptions select;
   // Scheduling and outputs of whole-dive runs.
   RunOptions run;
+  // Dense points by semi-global matching, fused into the map between the features.
+  DenseStereoOptions dense;
+  // The growing map: registration, bundle adjustment, fusion.
+  MapOptions map;
 
   Status Check() const;
   template <typename V>
@@ -37,6 +43,8 @@ struct Config {
     v("sync", sync);
     v("select", select);
     v("run", run);
+    v("dense", dense);
+    v("map", map);
   }
 };
 

@@ -2,6 +2,7 @@
 
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -18,8 +19,11 @@
 #include <tbb/task_arena.h>
 
 #include "dive_source.h"
+#include "geometry/dense_stereo.h"
+#include "io/dive_gt.h"
 #include "io/image_io.h"
 #include "io/ply.h"
+#include "pair_checkpoint.h"
 #include "pair_command.h"
 #include "progress.h"
 #include "reefmesh/version.h"
@@ -44,7 +48,7 @@ double PeakRssMb() {
 const char* kCsvHeader =
     "pair_index,left_frame,right_frame,left_time_s,sharpness_left,sharpness_right,overlap_prev,"
     "status,matches,points,keypoints_left,keypoints_right,after_outlier_rule,after_filters,"
-    "mesh_faces";
+    "mesh_faces,segment,registration,landmark_matches,inliers";
 
 // What the sink needs of a reconstructed pair (images are dropped as early as possible).
 struct PairOutcome {
@@ -52,7 +56,10 @@ struct PairOutcome {
   nlohmann::json row;                // the pairs.csv row, also pairs/<i>/row.json
   nlohmann::json stats;              // pairs/<i>/stats.json (empty when resumed)
   std::vector<PlyVertex> points;     // valid points in the pair's left camera frame
+  PairObservation observation;       // the map's input (also pairs/<i>/map_input.bin)
+  PairRegistration registration;     // set by the map stage
   PairTimings timings;
+  double dense_ms = 0;
   bool resumed = false;
 };
 
@@ -67,7 +74,8 @@ std::string CsvLine(const nlohmann::json& r) {
     << r["sharpness_right"].get<double>() << ',' << r["overlap_prev"].get<double>() << ','
     << r["status"].get<std::string>() << ',' << r["matches"] << ',' << r["points"] << ','
     << r["keypoints_left"] << ',' << r["keypoints_right"] << ',' << r["after_outlier_rule"] << ','
-    << r["after_filters"] << ',' << r["mesh_faces"];
+    << r["after_filters"] << ',' << r["mesh_faces"] << ',' << r["segment"] << ','
+    << r["registration"].get<std::string>() << ',' << r["landmark_matches"] << ',' << r["inliers"];
   return s.str();
 }
 
@@ -94,14 +102,51 @@ std::optional<nlohmann::json> ResumedRow(const std::string& out_dir, const Stere
   return std::nullopt;  // unreadable or from other inputs: recompute
 }
 
-PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib, const Config& config,
-                        const std::string& out_dir) {
+// The map's input from a reconstructed pair: its valid points with image positions and left
+// descriptors, and dense points when enabled.
+PairObservation ObservationFor(const StereoPairItem& item, const PairResult& r) {
+  PairObservation obs;
+  obs.pair_index = item.pair_index;
+  obs.left_frame = item.left_frame;
+  obs.left_time_s = item.left_time_s;
+  for (size_t i = 0; i < r.triangulation.points.size(); ++i) {
+    const TriangulatedPoint& p = r.triangulation.points[i];
+    if (p.status != PointStatus::kValid) continue;
+    obs.left_px.push_back(r.left_px[i]);
+    obs.right_px.push_back(r.right_px[i]);
+    obs.point_in_left.push_back(p.point_in_left);
+    obs.colors.push_back(r.colors[i]);
+    obs.point_keypoint.push_back(r.matching.matches[r.triangulated_match[i]].queryIdx);
+  }
+  for (const cv::KeyPoint& k : r.left.keypoints) {
+    obs.keypoints_px.push_back(k.pt);
+    obs.keypoint_response.push_back(k.response);
+    const cv::Point px(std::clamp(cvRound(k.pt.x), 0, item.left.cols - 1), std::clamp(cvRound(k.pt.y), 0, item.left.rows - 1));
+    obs.keypoint_colors.push_back(item.left.type() == CV_8UC3 ? item.left.at<cv::Vec3b>(px)
+                                  : item.left.type() == CV_8UC1 ? cv::Vec3b::all(item.left.at<uchar>(px))
+                                                                : cv::Vec3b::all(128));
+  }
+  obs.keypoint_descriptors = r.left.descriptors;
+  return obs;
+}
+
+std::string CheckpointPath(const std::string& out_dir, int64_t index) {
+  return PairDir(out_dir, index) + "/map_input.bin";
+}
+
+PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib, const DenseStereo* dense,
+                        const Config& config, const std::string& out_dir) {
   PairOutcome o;
   o.pair_index = item.pair_index;
   if (auto row = ResumedRow(out_dir, item)) {
-    o.row = *row;
-    o.resumed = true;
-    return o;
+    try {
+      o.observation = ReadPairCheckpoint(CheckpointPath(out_dir, item.pair_index));
+      o.row = *row;
+      o.resumed = true;
+      return o;
+    } catch (const InputError&) {
+      // A pair finished by an older version or a damaged checkpoint: recompute it.
+    }
   }
   const PairResult r = ReconstructPair(item.left, item.right, &calib, config.pair);
   o.timings = r.timings;
@@ -115,7 +160,6 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib, con
   o.row["after_outlier_rule"] = r.outlier_rule.kept.size();
   o.row["after_filters"] = r.filters.num_kept();
   o.row["mesh_faces"] = r.mesh.faces.size();
-  o.stats["pair"] = o.row;
   for (size_t i = 0; i < r.triangulation.points.size(); ++i) {
     const TriangulatedPoint& p = r.triangulation.points[i];
     if (p.status != PointStatus::kValid) continue;
@@ -124,7 +168,67 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib, con
                         static_cast<float>(p.point_in_left[2]), c[2], c[1], c[0],
                         static_cast<float>(p.reprojection_error_px)});
   }
+  o.observation = ObservationFor(item, r);
+  if (dense && r.status == PairStatus::kOk) {
+    const auto start = std::chrono::steady_clock::now();
+    const DensePoints d = dense->Compute(Enhance(ToGray8(item.left), config.pair.enhance),
+                                         Enhance(ToGray8(item.right), config.pair.enhance), item.left);
+    o.observation.dense_in_left = d.points_in_left;
+    o.observation.dense_colors = d.colors;
+    // Depth for every keypoint, so that registration can use all of them, not only the few that
+    // survive stereo matching; the stereo points keep their own triangulation.
+    o.observation.keypoint_in_left = dense->PointsAtLeftPixels(d.disparity16, o.observation.keypoints_px);
+    for (size_t i = 0; i < o.observation.size(); ++i) {
+      o.observation.keypoint_in_left[o.observation.point_keypoint[i]] = cv::Vec3f(o.observation.point_in_left[i]);
+    }
+    o.dense_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  }
+  o.row["dense_points"] = o.observation.dense_in_left.size();
   return o;
+}
+
+std::vector<PlyVertex> MeshVertices(const FusedMesh& mesh) {
+  std::vector<PlyVertex> v;
+  v.reserve(mesh.vertices.size());
+  for (size_t i = 0; i < mesh.vertices.size(); ++i) {
+    const Eigen::Vector3d& p = mesh.vertices[i];
+    const cv::Vec3b c = mesh.colors[i];
+    v.push_back({static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()), c[2], c[1], c[0], 0.f});
+  }
+  return v;
+}
+
+std::vector<TrajectoryPose> Trajectory(const MapSegment& segment) {
+  std::vector<TrajectoryPose> poses;
+  for (const MapPair& p : segment.pairs) {
+    TrajectoryPose t;
+    t.left_frame = static_cast<int>(p.left_frame);
+    t.timestamp_s = p.left_time_s;
+    cv::Matx44d m = cv::Matx44d::eye();
+    const Eigen::Matrix4d e = p.world_from_left.matrix();
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c) m(r, c) = e(r, c);
+    t.recon_from_left = m;
+    poses.push_back(t);
+  }
+  return poses;
+}
+
+// Writes a segment's mesh, landmark points and trajectory into dir (atomically, file by file).
+void WriteSegment(const fs::path& dir, const MapSegment& segment) {
+  if (segment.pairs.empty() || !segment.surface) return;
+  const FusedMesh mesh = segment.surface->Mesh();
+  std::vector<PlyFace> faces(mesh.faces.begin(), mesh.faces.end());
+  WriteMeshPly((dir / "mesh.ply").string(), MeshVertices(mesh), faces);
+  std::vector<PlyVertex> points;
+  points.reserve(segment.points.size());
+  for (const MapPoint& p : segment.points) {
+    points.push_back({static_cast<float>(p.point_in_world.x()), static_cast<float>(p.point_in_world.y()),
+                      static_cast<float>(p.point_in_world.z()), p.color[2], p.color[1], p.color[0],
+                      static_cast<float>(p.error_px)});
+  }
+  WritePointsPly((dir / "points.ply").string(), points);
+  WriteTrajectory((dir / "trajectory.txt").string(), Trajectory(segment));
 }
 
 void EnsureDir(const fs::path& dir) {
@@ -161,6 +265,12 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   spdlog::info("sync: right camera offset {} frames ({}), confidence {:.2f}", source.sync().offset_frames,
                EnumToString(source.sync().method), source.sync().confidence);
 
+  const StereoRig rig(calib, config.pair.rectification);
+  std::unique_ptr<DenseStereo> dense;
+  if (config.dense.enabled) dense = std::make_unique<DenseStereo>(rig, config.dense);
+  MapBuilder map(rig, config.map);
+  double map_register_ms = 0, map_bundle_ms = 0, map_fusion_ms = 0, dense_ms = 0;
+  std::map<std::string, int64_t> registration_counts;
   const double duration_s = source.left_info().duration_s;
   ProgressReporter progress(duration_s, config.run.progress_interval_s);
   std::vector<nlohmann::json> rows;
@@ -190,16 +300,28 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
     tbb::flow::limiter_node<StereoPairItem> limiter(g, config.run.max_pairs_in_flight);
     tbb::flow::function_node<StereoPairItem, PairOutcome> reconstruct(
         g, tbb::flow::unlimited,
-        [&](StereoPairItem item) { return Reconstruct(std::move(item), calib, config, args.out_dir); });
+        [&](StereoPairItem item) { return Reconstruct(std::move(item), calib, dense.get(), config, args.out_dir); });
     tbb::flow::sequencer_node<PairOutcome> sequencer(
         g, [](const PairOutcome& o) { return static_cast<size_t>(o.pair_index); });
+    // Registration, windowed bundle adjustment and fusion: serial and in pair order, in a node of
+    // its own so that the sink's writes overlap with the next pair's adjustment.
+    tbb::flow::function_node<PairOutcome, PairOutcome> map_stage(g, tbb::flow::serial, [&](PairOutcome o) {
+      o.registration = map.AddPair(o.observation);
+      return o;
+    });
     tbb::flow::function_node<PairOutcome, tbb::flow::continue_msg> sink(
-        g, tbb::flow::serial, [&](const PairOutcome& o) {
+        g, tbb::flow::serial, [&](PairOutcome o) {
           const std::string dir = PairDir(args.out_dir, o.pair_index);
+          o.row["segment"] = o.registration.segment;
+          o.row["registration"] = EnumToString(o.registration.status);
+          o.row["landmark_matches"] = o.registration.landmark_matches;
+          o.row["inliers"] = o.registration.inliers;
+          if (!o.row.contains("dense_points")) o.row["dense_points"] = o.observation.dense_in_left.size();
           if (!o.resumed) {
             EnsureDir(dir);
             WriteTextAtomically(dir + "/stats.json", o.stats.dump(2) + "\n");
             if (config.run.write_pair_points && !o.points.empty()) WritePointsPly(dir + "/points.ply", o.points);
+            WritePairCheckpoint(CheckpointPath(args.out_dir, o.pair_index), o.observation);
             // row.json last: its presence marks the pair finished for a resume.
             WriteTextAtomically(dir + "/row.json", o.row.dump() + "\n");
           } else {
@@ -214,6 +336,15 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
           total_time.filter_ms += o.timings.filter_ms;
           total_time.triangulate_ms += o.timings.triangulate_ms;
           total_time.mesh_ms += o.timings.mesh_ms;
+          dense_ms += o.dense_ms;
+          map_register_ms += o.registration.register_ms;
+          map_bundle_ms += o.registration.bundle_ms;
+          map_fusion_ms += o.registration.fusion_ms;
+          ++registration_counts[o.row["registration"].get<std::string>()];
+          if (config.run.snapshot_every_pairs > 0 && rows.size() % config.run.snapshot_every_pairs == 0 &&
+              map.num_segments() > 0) {
+            WriteSegment(args.out_dir, map.segment(0));
+          }
           std::string csv = std::string(kCsvHeader) + "\n";
           for (const auto& r : rows) csv += CsvLine(r) + "\n";
           WriteTextAtomically((fs::path(args.out_dir) / "pairs.csv").string(), csv);
@@ -228,11 +359,42 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
     tbb::flow::make_edge(input, limiter);
     tbb::flow::make_edge(limiter, reconstruct);
     tbb::flow::make_edge(reconstruct, sequencer);
-    tbb::flow::make_edge(sequencer, sink);
+    tbb::flow::make_edge(sequencer, map_stage);
+    tbb::flow::make_edge(map_stage, sink);
     tbb::flow::make_edge(sink, limiter.decrementer());
     input.activate();
     g.wait_for_all();  // rethrows an exception from any node after cancelling the graph
   });
+
+  // The map's final state: every pose final, the windows fused. Written also for an interrupted
+  // run (a resume rebuilds it from the pair checkpoints).
+  const auto finish_start = std::chrono::steady_clock::now();
+  map.Finish();
+  nlohmann::json segments = nlohmann::json::array();
+  for (int k = 0; k < map.num_segments(); ++k) {
+    const MapSegment& segment = map.segment(k);
+    const fs::path dir = k == 0 ? fs::path(args.out_dir) : fs::path(args.out_dir) / "segments" / std::to_string(k);
+    EnsureDir(dir);
+    WriteSegment(dir, segment);
+    const FusionStats fusion = segment.surface->Stats();
+    segments.push_back({{"segment", k},
+                        {"folder", k == 0 ? "." : "segments/" + std::to_string(k)},
+                        {"pairs", segment.pairs.size()},
+                        {"first_pair", segment.pairs.front().pair_index},
+                        {"last_pair", segment.pairs.back().pair_index},
+                        {"landmarks", segment.points.size()},
+                        {"mesh_vertices", fusion.confirmed_cells},
+                        {"fusion_samples_accepted", fusion.samples_accepted},
+                        {"fusion_samples_rejected", fusion.samples_rejected}});
+  }
+  if (map.num_segments() > 1) {
+    log->warn("tracking was lost {} times: segments 1..{} are under segments/ in their own frames",
+              map.num_segments() - 1, map.num_segments() - 1);
+    spdlog::warn("tracking was lost {} times; the main outputs hold segment 0, the others are under {}/segments/",
+                 map.num_segments() - 1, args.out_dir);
+  }
+  const double finish_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - finish_start).count();
 
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   const RunStatus status = interrupted ? RunStatus::kInterrupted : RunStatus::kComplete;
@@ -253,7 +415,14 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
                    {"by_status", status_counts}};
   run["time_ms"] = {{"enhance", total_time.enhance_ms}, {"detect", total_time.detect_ms},
                     {"match", total_time.match_ms},     {"filter", total_time.filter_ms},
-                    {"triangulate", total_time.triangulate_ms}, {"mesh", total_time.mesh_ms}};
+                    {"triangulate", total_time.triangulate_ms}, {"mesh", total_time.mesh_ms},
+                    {"dense", dense_ms},                {"map_register", map_register_ms},
+                    {"map_bundle_adjustment", map_bundle_ms}, {"map_fusion", map_fusion_ms},
+                    {"map_finish_and_write", finish_ms}};
+  run["map"] = {{"segments", segments},
+                {"registration", registration_counts},
+                {"map_bytes", map.map_bytes()},
+                {"world_frame", "left camera of the first selected pair (segment 0), OpenCV axes, metres"}};
   run["wall_s"] = wall_s;
   run["threads"] = threads;
   run["real_time_factor"] = wall_s > 0 ? source.decoded_time_s() / wall_s : 0.0;

@@ -15,11 +15,15 @@ struct RunOptions {
   double progress_interval_s = 5.0;
   // Write each pair's valid points to pairs/<index>/points.ply.
   bool write_pair_points = true;
+  // Write the map's mesh, points and trajectory every this many pairs (0: at the end only), so
+  // that a user can look at the map mid-dive.
+  int snapshot_every_pairs = 10;
 
   Status Check() const {
     return FirstError({CheckRange("threads", threads, 0, 1024),
                        CheckRange("max_pairs_in_flight", max_pairs_in_flight, 1, 1024),
-                       CheckPositive("progress_interval_s", progress_interval_s)});
+                       CheckPositive("progress_interval_s", progress_interval_s),
+                       CheckAtLeast("snapshot_every_pairs", snapshot_every_pairs, 0)});
   }
   template <typename V>
   void Visit(V& v) {
@@ -27,6 +31,7 @@ struct RunOptions {
     v("max_pairs_in_flight", max_pairs_in_flight);
     v("progress_interval_s", progress_interval_s);
     v("write_pair_points", write_pair_points);
+    v("snapshot_every_pairs", snapshot_every_pairs);
   }
 };
 

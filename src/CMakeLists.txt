@@ -1,5 +1,5 @@
 # One library per layer; each links only the layers below it:
-#   util -> io -> enhance -> features -> geometry -> mesh
+#   util -> io -> enhance -> features -> geometry -> mesh -> reconstruct -> sfm
 function(reefmesh_layer name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   add_library(reefmesh_${name} STATIC ${ARG_SOURCES})
@@ -14,6 +14,7 @@ add_subdirectory(features)
 add_subdirectory(geometry)
 add_subdirectory(mesh)
 add_subdirectory(reconstruct)
+add_subdirectory(sfm)
 add_subdirectory(eval)
 add_subdirectory(select)
 add_subdirectory(sync)

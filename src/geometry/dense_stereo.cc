@@ -1,0 +1,133 @@
+#include "geometry/dense_stereo.h"
+
+#include <cmath>
+#include <limits>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "util/check.h"
+
+namespace reefmesh {
+
+Status DenseStereoOptions::Check() const {
+  Status block = (block_size % 2 == 1) ? Status::Ok()
+                                       : Status::Invalid("block_size = " + std::to_string(block_size) +
+                                                         ": must be odd");
+  return FirstError({CheckRange("scale", scale, 0.05, 1.0), CheckPositive("min_depth_m", min_depth_m),
+                     max_depth_m > min_depth_m
+                         ? Status::Ok()
+                         : Status::Invalid("max_depth_m = " + FormatValue(max_depth_m) +
+                                           ": must exceed min_depth_m = " + FormatValue(min_depth_m)),
+                     CheckRange("block_size", block_size, 1, 31), block,
+                     CheckRange("uniqueness_ratio", uniqueness_ratio, 0, 100),
+                     CheckAtLeast("speckle_window_px", speckle_window_px, 0),
+                     CheckAtLeast("speckle_range_px", speckle_range_px, 0),
+                     CheckAtLeast("max_lr_difference_px", max_lr_difference_px, -1),
+                     CheckAtLeast("sample_stride_px", sample_stride_px, 1)});
+}
+
+DenseStereo::DenseStereo(const StereoRig& rig, const DenseStereoOptions& options)
+    : options_(options), rig_(rig) {
+  options_.Check().WithPrefix("dense.").ThrowIfInvalid();
+  const double s = options_.scale;
+  size_ = cv::Size(static_cast<int>(std::lround(rig.image_size().width * s)),
+                   static_cast<int>(std::lround(rig.image_size().height * s)));
+  // Scaling the rectified projections scales the rectified image about pixel (0, 0); OpenCV's
+  // pixel centres then sit at (s * u), close enough at the disparity precision used here.
+  cv::Matx34d p1 = rig.left_projection(), p2 = rig.right_projection();
+  for (int r = 0; r < 2; ++r)
+    for (int c = 0; c < 4; ++c) {
+      p1(r, c) *= s;
+      p2(r, c) *= s;
+    }
+  focal_px_ = p1(0, 0);
+  cx_px_ = p1(0, 2);
+  cy_px_ = p1(1, 2);
+  baseline_m_ = rig.rectified_baseline_m();
+  left_from_rect_ = rig.rect_from_left().t();
+  const StereoCalibration& c = rig.calibration();
+  cv::initUndistortRectifyMap(cv::Mat(c.K1), DistortionCoefficients(c.D1), cv::Mat(rig.rect_from_left()),
+                              cv::Mat(p1), size_, CV_32FC1, map_lx_, map_ly_);
+  cv::initUndistortRectifyMap(cv::Mat(c.K2), DistortionCoefficients(c.D2), cv::Mat(rig.rect_from_right()),
+                              cv::Mat(p2), size_, CV_32FC1, map_rx_, map_ry_);
+  // Disparity d = f B / Z; SGBM searches [min_disparity, min_disparity + num_disparities).
+  const double d_min = focal_px_ * baseline_m_ / options_.max_depth_m;
+  const double d_max = focal_px_ * baseline_m_ / options_.min_depth_m;
+  min_disparity_ = static_cast<int>(std::floor(d_min));
+  num_disparities_ = std::max(16, static_cast<int>(std::ceil((d_max - min_disparity_) / 16.0)) * 16);
+}
+
+DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_gray,
+                                 const cv::Mat& left_color) const {
+  if (left_gray.size() != rig_.image_size() || right_gray.size() != rig_.image_size() ||
+      left_gray.type() != CV_8UC1 || right_gray.type() != CV_8UC1) {
+    throw InputError("dense stereo needs 8-bit grey images of the calibration's size");
+  }
+  cv::Mat l, r;
+  cv::remap(left_gray, l, map_lx_, map_ly_, cv::INTER_LINEAR);
+  cv::remap(right_gray, r, map_rx_, map_ry_, cv::INTER_LINEAR);
+  const int b = options_.block_size;
+  // P1/P2 as OpenCV's samples suggest for one channel: smoothness penalties per block area.
+  auto sgbm = cv::StereoSGBM::create(min_disparity_, num_disparities_, b, 8 * b * b, 32 * b * b,
+                                     options_.max_lr_difference_px, 0, options_.uniqueness_ratio,
+                                     options_.speckle_window_px, options_.speckle_range_px,
+                                     cv::StereoSGBM::MODE_SGBM);
+  cv::Mat disparity16;
+  sgbm->compute(l, r, disparity16);
+  DensePoints out;
+  out.disparity16 = disparity16;
+  std::vector<cv::Vec3d> points;
+  const int stride = options_.sample_stride_px;
+  for (int v = 0; v < disparity16.rows; v += stride) {
+    const int16_t* row = disparity16.ptr<int16_t>(v);
+    for (int u = 0; u < disparity16.cols; u += stride) {
+      if (row[u] <= min_disparity_ * 16) continue;  // invalid or at the search border
+      const double d = row[u] / 16.0;
+      const double z = focal_px_ * baseline_m_ / d;
+      if (z < options_.min_depth_m || z > options_.max_depth_m) continue;
+      const cv::Vec3d in_rect((u - cx_px_) * z / focal_px_, (v - cy_px_) * z / focal_px_, z);
+      points.push_back(left_from_rect_ * in_rect);
+    }
+  }
+  if (points.empty()) return out;
+  const std::vector<cv::Point2d> px = rig_.ProjectLeft(points);
+  for (size_t i = 0; i < points.size(); ++i) {
+    const int x = static_cast<int>(std::lround(px[i].x)), y = static_cast<int>(std::lround(px[i].y));
+    if (x < 0 || y < 0 || x >= left_color.cols || y >= left_color.rows) continue;
+    cv::Vec3b color;
+    if (left_color.type() == CV_8UC3) {
+      color = left_color.at<cv::Vec3b>(y, x);
+    } else if (left_color.type() == CV_8UC1) {
+      const uchar g = left_color.at<uchar>(y, x);
+      color = {g, g, g};
+    }
+    out.points_in_left.emplace_back(points[i]);
+    out.colors.push_back(color);
+    out.left_px.emplace_back(px[i]);
+  }
+  return out;
+}
+
+std::vector<cv::Vec3f> DenseStereo::PointsAtLeftPixels(const cv::Mat& disparity16,
+                                                       const std::vector<cv::Point2f>& left_px) const {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::vector<cv::Vec3f> out(left_px.size(), cv::Vec3f(nan, nan, nan));
+  if (disparity16.empty() || left_px.empty()) return out;
+  const std::vector<cv::Point2d> rect = rig_.LeftToRectified(ToPoint2d(left_px));
+  for (size_t i = 0; i < rect.size(); ++i) {
+    const int u = static_cast<int>(std::lround(rect[i].x * options_.scale));
+    const int v = static_cast<int>(std::lround(rect[i].y * options_.scale));
+    if (u < 0 || v < 0 || u >= disparity16.cols || v >= disparity16.rows) continue;
+    const int16_t raw = disparity16.at<int16_t>(v, u);
+    if (raw <= min_disparity_ * 16) continue;
+    const double z = focal_px_ * baseline_m_ / (raw / 16.0);
+    if (z < options_.min_depth_m || z > options_.max_depth_m) continue;
+    // The keypoint's own rectified position, not the pixel centre, keeps its ray exact.
+    const double us = rect[i].x * options_.scale, vs = rect[i].y * options_.scale;
+    const cv::Vec3d in_rect((us - cx_px_) * z / focal_px_, (vs - cy_px_) * z / focal_px_, z);
+    out[i] = cv::Vec3f(left_from_rect_ * in_rect);
+  }
+  return out;
+}
+
+}  // namespace reefmesh

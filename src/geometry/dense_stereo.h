@@ -1,0 +1,86 @@
+#pragma once
+// Dense points of a rectified stereo pair by semi-global matching (OpenCV StereoSGBM), to fill
+// the seafloor between the sparse features.
+//
+// The pair is rectified at a reduced resolution (the maps are built once per rig), matched with
+// a left-right consistency check, a uniqueness margin and speckle filtering, and every
+// `sample_stride_px`-th pixel with a valid disparity becomes a point in the left camera frame.
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "geometry/stereo_rig.h"
+#include "util/status.h"
+
+namespace reefmesh {
+
+struct DenseStereoOptions {
+  // Compute dense points and fuse them into the map.
+  bool enabled = true;
+  // Matching resolution as a fraction of the recorded images, in (0, 1].
+  double scale = 0.5;
+  // Nearest depth searched, metres (sets SGBM's largest disparity).
+  double min_depth_m = 0.7;
+  // Farthest depth searched, metres (sets SGBM's smallest disparity).
+  double max_depth_m = 6.0;
+  // SGBM matching block side, pixels (odd).
+  int block_size = 5;
+  // SGBM uniqueness margin, percent: the best cost must beat the second best by this much.
+  int uniqueness_ratio = 10;
+  // Speckle filter: connected disparity regions smaller than this many pixels are dropped...
+  int speckle_window_px = 100;
+  // ...where neighbours differ by at most this many disparity pixels.
+  int speckle_range_px = 2;
+  // Largest left-right disparity disagreement, pixels at the matching resolution.
+  int max_lr_difference_px = 1;
+  // Keep one point per this many pixels in each direction of the matching resolution.
+  int sample_stride_px = 2;
+
+  Status Check() const;
+  template <typename V>
+  void Visit(V& v) {
+    v("enabled", enabled);
+    v("scale", scale);
+    v("min_depth_m", min_depth_m);
+    v("max_depth_m", max_depth_m);
+    v("block_size", block_size);
+    v("uniqueness_ratio", uniqueness_ratio);
+    v("speckle_window_px", speckle_window_px);
+    v("speckle_range_px", speckle_range_px);
+    v("max_lr_difference_px", max_lr_difference_px);
+    v("sample_stride_px", sample_stride_px);
+  }
+};
+
+struct DensePoints {
+  std::vector<cv::Vec3f> points_in_left;  // metres, left camera frame
+  std::vector<cv::Vec3b> colors;          // BGR from the original left image
+  std::vector<cv::Point2f> left_px;       // original (distorted) left pixel of each point
+  cv::Mat disparity16;                    // SGBM disparity x 16 at the matching resolution
+};
+
+class DenseStereo {
+ public:
+  // Throws InputError for options failing Check().
+  DenseStereo(const StereoRig& rig, const DenseStereoOptions& options);
+
+  // `left_gray`/`right_gray`: 8-bit grey images to match (enhanced or not) of the rig's size;
+  // `left_color`: the original left image for colours (grey or BGR). Thread-safe.
+  DensePoints Compute(const cv::Mat& left_gray, const cv::Mat& right_gray,
+                      const cv::Mat& left_color) const;
+
+  // Points in the left camera frame at original left pixels, from a disparity map of Compute
+  // (nearest valid disparity); NaN where there is none.
+  std::vector<cv::Vec3f> PointsAtLeftPixels(const cv::Mat& disparity16,
+                                            const std::vector<cv::Point2f>& left_px) const;
+
+ private:
+  DenseStereoOptions options_;
+  cv::Matx33d left_from_rect_;
+  double focal_px_ = 0, cx_px_ = 0, cy_px_ = 0, baseline_m_ = 0;  // at the matching resolution
+  int min_disparity_ = 0, num_disparities_ = 16;
+  cv::Size size_;
+  cv::Mat map_lx_, map_ly_, map_rx_, map_ry_;  // original -> rectified, matching resolution
+  StereoRig rig_;
+};
+
+}  // namespace reefmesh

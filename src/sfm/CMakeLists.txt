@@ -1,0 +1,4 @@
+# Registration of stereo pairs into one map, windowed bundle adjustment, fusion (reefmesh run).
+reefmesh_layer(sfm
+  SOURCES map_builder.cc
+  DEPS reefmesh_mesh reefmesh_geometry reefmesh_util Ceres::ceres opencv_calib3d opencv_features2d Eigen3::Eigen)

@@ -1,0 +1,539 @@
+#include "sfm/map_builder.h"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include <chrono>
+#include <deque>
+#include <map>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+#include <opencv2/features2d.hpp>
+#include <algorithm>
+#include <set>
+
+#include "util/check.h"
+
+namespace reefmesh {
+namespace {
+
+double MsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
+Eigen::Vector3d ToEigen(const cv::Vec3d& v) { return {v[0], v[1], v[2]}; }
+
+// cam_from_world as angle-axis (3) and translation (3), the parameter block of a pose.
+using PoseParams = std::array<double, 6>;
+
+PoseParams ParamsFromWorldFromCam(const Eigen::Isometry3d& world_from_cam) {
+  const Eigen::Isometry3d cam_from_world = world_from_cam.inverse();
+  const Eigen::AngleAxisd aa(cam_from_world.linear());
+  const Eigen::Vector3d r = aa.angle() * aa.axis();
+  const Eigen::Vector3d t = cam_from_world.translation();
+  return {r[0], r[1], r[2], t[0], t[1], t[2]};
+}
+
+Eigen::Isometry3d WorldFromCamFromParams(const PoseParams& p) {
+  const Eigen::Vector3d r(p[0], p[1], p[2]);
+  const double angle = r.norm();
+  Eigen::Isometry3d cam_from_world = Eigen::Isometry3d::Identity();
+  if (angle > 0) cam_from_world.linear() = Eigen::AngleAxisd(angle, r / angle).toRotationMatrix();
+  cam_from_world.translation() = Eigen::Vector3d(p[3], p[4], p[5]);
+  return cam_from_world.inverse();
+}
+
+// Reprojection error of a landmark in both cameras of a pair, in pixels (normalized undistorted
+// coordinates scaled by each camera's focal length); the rig (right_from_left) is fixed.
+struct StereoReprojectionCost {
+  StereoReprojectionCost(const Eigen::Vector2d& left, const Eigen::Vector2d& right,
+                         const Eigen::Matrix3d& right_from_left_r, const Eigen::Vector3d& right_from_left_t,
+                         double focal_left_px, double focal_right_px)
+      : left_(left), right_(right), r_(right_from_left_r), t_(right_from_left_t),
+        fl_(focal_left_px), fr_(focal_right_px) {}
+
+  template <typename T>
+  bool operator()(const T* cam_from_world, const T* point_in_world, T* residual) const {
+    T p[3];
+    ceres::AngleAxisRotatePoint(cam_from_world, point_in_world, p);
+    for (int k = 0; k < 3; ++k) p[k] += cam_from_world[3 + k];
+    residual[0] = fl_ * (p[0] / p[2] - left_.x());
+    residual[1] = fl_ * (p[1] / p[2] - left_.y());
+    T q[3];
+    for (int k = 0; k < 3; ++k) q[k] = r_(k, 0) * p[0] + r_(k, 1) * p[1] + r_(k, 2) * p[2] + t_[k];
+    residual[2] = fr_ * (q[0] / q[2] - right_.x());
+    residual[3] = fr_ * (q[1] / q[2] - right_.y());
+    return true;
+  }
+
+  Eigen::Vector2d left_, right_;
+  Eigen::Matrix3d r_;
+  Eigen::Vector3d t_;
+  double fl_, fr_;
+};
+
+// Reprojection error of a landmark in the left camera only (a keypoint without a stereo match).
+struct MonoReprojectionCost {
+  MonoReprojectionCost(const Eigen::Vector2d& left, double focal_left_px) : left_(left), fl_(focal_left_px) {}
+
+  template <typename T>
+  bool operator()(const T* cam_from_world, const T* point_in_world, T* residual) const {
+    T p[3];
+    ceres::AngleAxisRotatePoint(cam_from_world, point_in_world, p);
+    for (int k = 0; k < 3; ++k) p[k] += cam_from_world[3 + k];
+    residual[0] = fl_ * (p[0] / p[2] - left_.x());
+    residual[1] = fl_ * (p[1] / p[2] - left_.y());
+    return true;
+  }
+
+  Eigen::Vector2d left_;
+  double fl_;
+};
+
+}  // namespace
+
+Status RegistrationOptions::Check() const {
+  return FirstError({CheckAtLeast("window_pairs", window_pairs, 1),
+                     CheckRange("ratio", ratio, 0.0, 1.0), CheckAtLeast("min_points", min_points, 4),
+                     CheckAtLeast("min_inliers", min_inliers, 4),
+                     CheckPositive("ransac_threshold_px", ransac_threshold_px),
+                     CheckAtLeast("ransac_iterations", ransac_iterations, 1),
+                     CheckRange("ransac_confidence", ransac_confidence, 0.5, 0.999999),
+                     CheckPositive("max_track_disagreement", max_track_disagreement),
+                     CheckAtLeast("max_dense_landmarks", max_dense_landmarks, 0)});
+}
+
+Status BundleAdjustmentOptions::Check() const {
+  return FirstError({CheckAtLeast("window_pairs", window_pairs, 2),
+                     CheckAtLeast("max_iterations", max_iterations, 1),
+                     CheckPositive("huber_px", huber_px)});
+}
+
+Status MapOptions::Check() const {
+  return FirstError({registration.Check().WithPrefix("registration."),
+                     bundle_adjustment.Check().WithPrefix("bundle_adjustment."),
+                     fusion.Check().WithPrefix("fusion."), CheckPositive("landmark_weight", landmark_weight),
+                     CheckAtLeast("dense_weight", dense_weight, 0.0)});
+}
+
+struct MapBuilder::Window {
+  struct Pair {
+    int slot = 0;  // in the segment's pairs
+    PoseParams cam_from_world{};
+    std::vector<Eigen::Vector2d> left_normalized;   // per keypoint
+    std::vector<int> point_of_keypoint;             // stereo point of each keypoint, -1: none
+    std::vector<Eigen::Vector2d> right_normalized;  // per stereo point
+    std::vector<Eigen::Vector2f> left_px, right_px; // per keypoint / per stereo point
+    std::vector<int64_t> landmark_of_keypoint;      // -1: none
+    std::vector<cv::Vec3f> dense_in_left;
+    std::vector<cv::Vec3b> dense_colors;
+  };
+  struct Landmark {
+    Eigen::Vector3d point_in_world;
+    cv::Mat descriptor;  // of the latest observation, so appearance changes are followed
+    cv::Vec3b color;
+    std::vector<std::pair<int, int>> track;  // (slot, keypoint)
+    int last_slot = 0;
+    bool stereo = false;  // some observation is a stereo point (depth known from the rig)
+  };
+  std::deque<Pair> pairs;
+  std::map<int64_t, Landmark> landmarks;  // ordered by id: deterministic iteration
+  int64_t next_id = 0;
+
+  Pair* Find(int slot) {
+    if (pairs.empty() || slot < pairs.front().slot || slot > pairs.back().slot) return nullptr;
+    return &pairs[slot - pairs.front().slot];
+  }
+};
+
+MapBuilder::MapBuilder(const StereoRig& rig, const MapOptions& options)
+    : rig_(rig), options_(options), window_(std::make_unique<Window>()) {
+  options_.Check().WithPrefix("map.").ThrowIfInvalid();
+}
+
+MapBuilder::~MapBuilder() = default;
+
+PairRegistration MapBuilder::AddPair(const PairObservation& pair) {
+  PairRegistration result;
+  if (static_cast<int>(pair.size()) < options_.registration.min_points) return result;
+  const size_t keypoints = pair.keypoints_px.size();
+  if (pair.point_keypoint.size() != pair.size() || pair.keypoint_descriptors.rows != static_cast<int>(keypoints) ||
+      pair.keypoint_response.size() != keypoints || pair.keypoint_colors.size() != keypoints ||
+      (!pair.keypoint_in_left.empty() && pair.keypoint_in_left.size() != keypoints) ||
+      pair.left_px.size() != pair.size() || pair.right_px.size() != pair.size() ||
+      pair.colors.size() != pair.size() || pair.dense_colors.size() != pair.dense_in_left.size() ||
+      std::any_of(pair.point_keypoint.begin(), pair.point_keypoint.end(),
+                  [&](int k) { return k < 0 || k >= static_cast<int>(keypoints); })) {
+    throw InputError("pair " + std::to_string(pair.pair_index) + ": observation arrays differ in length");
+  }
+  if (segments_.empty()) {
+    StartSegment(pair);
+    result.status = RegistrationStatus::kOrigin;
+    result.segment = 0;
+    return result;
+  }
+  auto start = std::chrono::steady_clock::now();
+  Eigen::Isometry3d world_from_left;
+  std::vector<int64_t> landmark_of_keypoint;
+  const bool registered = Register(pair, &world_from_left, &landmark_of_keypoint, &result);
+  result.register_ms = MsSince(start);
+  if (!registered) {
+    start = std::chrono::steady_clock::now();
+    StartSegment(pair);
+    result.fusion_ms = MsSince(start);
+    result.status = RegistrationStatus::kLost;
+    result.segment = num_segments() - 1;
+    return result;
+  }
+  AddToWindow(pair, world_from_left, landmark_of_keypoint, &result);
+  start = std::chrono::steady_clock::now();
+  if (options_.bundle_adjustment.enabled) Adjust();
+  result.bundle_ms = MsSince(start);
+  start = std::chrono::steady_clock::now();
+  Retire(false);
+  result.fusion_ms = MsSince(start);
+  result.status = RegistrationStatus::kRegistered;
+  result.segment = num_segments() - 1;
+  return result;
+}
+
+void MapBuilder::StartSegment(const PairObservation& pair) {
+  if (!segments_.empty()) Retire(true);
+  window_ = std::make_unique<Window>();
+  MapSegment& segment = segments_.emplace_back();
+  std::vector<Eigen::Vector3d> points;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const cv::Vec3d& p : pair.point_in_left) {
+    points.push_back(ToEigen(p));
+    mean += points.back();
+  }
+  mean /= static_cast<double>(points.size());
+  // The camera (origin) looks at the floor: the floor's normal points back along -mean.
+  segment.surface = std::make_unique<HeightMap>(FitPlaneFrame(points, -mean), options_.fusion);
+  AddToWindow(pair, Eigen::Isometry3d::Identity(), std::vector<int64_t>(pair.keypoints_px.size(), -1), nullptr);
+}
+
+bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_from_left,
+                          std::vector<int64_t>* landmark_of_keypoint, PairRegistration* result) {
+  Window& w = *window_;
+  const int newest_slot = w.pairs.back().slot;
+  const int oldest_slot = newest_slot - options_.registration.window_pairs + 1;
+  std::vector<int64_t> ids;
+  std::vector<cv::Mat> rows;
+  for (const auto& [id, l] : w.landmarks) {
+    if (l.last_slot < oldest_slot) continue;
+    ids.push_back(id);
+    rows.push_back(l.descriptor);
+  }
+  if (ids.size() < 4 || pair.keypoint_descriptors.empty()) return false;
+  cv::Mat train;
+  cv::vconcat(rows, train);
+  if (train.type() != pair.keypoint_descriptors.type()) {
+    throw InputError("pair " + std::to_string(pair.pair_index) + ": descriptor type differs from the map's");
+  }
+  const int norm = train.depth() == CV_8U ? cv::NORM_HAMMING : cv::NORM_L2;
+  cv::BFMatcher matcher(norm);
+  std::vector<std::vector<cv::DMatch>> knn;
+  // Every left keypoint may see a landmark, triangulated in this pair or not.
+  matcher.knnMatch(pair.keypoint_descriptors, train, knn, 2);
+  std::vector<cv::Point3d> object;
+  std::vector<cv::Point2d> image;
+  std::vector<int> query;  // keypoint of each 2D-3D match
+  std::vector<int64_t> match_id;
+  std::set<int64_t> used;
+  for (const auto& m : knn) {
+    if (m.empty()) continue;
+    if (m.size() == 2 && m[0].distance >= options_.registration.ratio * m[1].distance) continue;
+    const int64_t id = ids[m[0].trainIdx];
+    if (!used.insert(id).second) continue;  // one keypoint per landmark
+    const Eigen::Vector3d& x = w.landmarks.at(id).point_in_world;
+    object.emplace_back(x.x(), x.y(), x.z());
+    const cv::Point2f& px = pair.keypoints_px[m[0].queryIdx];
+    image.emplace_back(px.x, px.y);
+    query.push_back(m[0].queryIdx);
+    match_id.push_back(id);
+  }
+  result->landmark_matches = static_cast<int>(object.size());
+  if (static_cast<int>(object.size()) < options_.registration.min_inliers) return false;
+  const StereoCalibration& c = rig_.calibration();
+  const cv::Mat dist = DistortionCoefficients(c.D1);
+  cv::Mat rvec, tvec, inliers;
+  const bool ok = cv::solvePnPRansac(object, image, cv::Mat(c.K1), dist, rvec, tvec, false,
+                                     options_.registration.ransac_iterations,
+                                     static_cast<float>(options_.registration.ransac_threshold_px),
+                                     options_.registration.ransac_confidence, inliers, cv::SOLVEPNP_EPNP);
+  if (!ok || inliers.rows < options_.registration.min_inliers) {
+    result->inliers = ok ? inliers.rows : 0;
+    return false;
+  }
+  std::vector<cv::Point3d> in_object;
+  std::vector<cv::Point2d> in_image;
+  for (int k = 0; k < inliers.rows; ++k) {
+    in_object.push_back(object[inliers.at<int>(k)]);
+    in_image.push_back(image[inliers.at<int>(k)]);
+  }
+  cv::solvePnPRefineLM(in_object, in_image, cv::Mat(c.K1), dist, rvec, tvec);
+  cv::Mat rotation;
+  cv::Rodrigues(rvec, rotation);
+  Eigen::Matrix3d r;
+  Eigen::Vector3d t;
+  cv::cv2eigen(rotation, r);
+  cv::cv2eigen(tvec, t);
+  Eigen::Isometry3d cam_from_world = Eigen::Isometry3d::Identity();
+  cam_from_world.linear() = r;
+  cam_from_world.translation() = t;
+  *world_from_left = cam_from_world.inverse();
+  result->inliers = inliers.rows;
+  landmark_of_keypoint->assign(pair.keypoints_px.size(), -1);
+  for (int k = 0; k < inliers.rows; ++k) {
+    const int kp = query[inliers.at<int>(k)];
+    const int64_t id = match_id[inliers.at<int>(k)];
+    // Join the track only where this pair's own 3D point agrees with the landmark.
+    if (pair.keypoint_in_left.empty()) continue;
+    const cv::Vec3f& q = pair.keypoint_in_left[kp];
+    if (!std::isfinite(q[2])) continue;
+    const Eigen::Vector3d p(q[0], q[1], q[2]);
+    if ((*world_from_left * p - w.landmarks.at(id).point_in_world).norm() >
+        options_.registration.max_track_disagreement * p.z()) {
+      continue;
+    }
+    (*landmark_of_keypoint)[kp] = id;
+  }
+  return true;
+}
+
+void MapBuilder::AddToWindow(const PairObservation& pair, const Eigen::Isometry3d& world_from_left,
+                             const std::vector<int64_t>& landmark_of_keypoint, PairRegistration* result) {
+  MapSegment& segment = segments_.back();
+  Window& w = *window_;
+  const int slot = static_cast<int>(segment.pairs.size());
+  segment.pairs.push_back({pair.pair_index, pair.left_frame, pair.left_time_s, world_from_left, false});
+  segment.images.emplace_back();
+  Window::Pair& wp = w.pairs.emplace_back();
+  wp.slot = slot;
+  wp.cam_from_world = ParamsFromWorldFromCam(world_from_left);
+  const size_t keypoints = pair.keypoints_px.size();
+  for (const cv::Point2d& n : rig_.NormalizeLeft(ToPoint2d(pair.keypoints_px))) wp.left_normalized.emplace_back(n.x, n.y);
+  for (const cv::Point2d& n : rig_.NormalizeRight(pair.right_px)) wp.right_normalized.emplace_back(n.x, n.y);
+  for (const cv::Point2f& p : pair.keypoints_px) wp.left_px.emplace_back(p.x, p.y);
+  for (const cv::Point2d& p : pair.right_px) wp.right_px.emplace_back(p.x, p.y);
+  wp.point_of_keypoint.assign(keypoints, -1);
+  for (size_t i = 0; i < pair.size(); ++i) wp.point_of_keypoint[pair.point_keypoint[i]] = static_cast<int>(i);
+  wp.landmark_of_keypoint.assign(keypoints, -1);
+  wp.dense_in_left = pair.dense_in_left;
+  wp.dense_colors = pair.dense_colors;
+
+  auto add_observation = [&](int kp, int64_t id) {
+    Window::Landmark& l = w.landmarks.at(id);
+    l.track.emplace_back(slot, kp);
+    l.last_slot = slot;
+    l.stereo = l.stereo || wp.point_of_keypoint[kp] >= 0;
+    l.descriptor = pair.keypoint_descriptors.row(kp).clone();
+    wp.landmark_of_keypoint[kp] = id;
+  };
+  auto new_landmark = [&](int kp, const Eigen::Vector3d& point_in_left, const cv::Vec3b& color) {
+    const int64_t id = w.next_id++;
+    Window::Landmark& l = w.landmarks[id];
+    l.point_in_world = world_from_left * point_in_left;
+    l.color = color;
+    add_observation(kp, id);
+  };
+  for (size_t kp = 0; kp < keypoints; ++kp) {
+    if (landmark_of_keypoint[kp] >= 0) {
+      add_observation(static_cast<int>(kp), landmark_of_keypoint[kp]);
+      if (result) ++result->track_joins;
+    }
+  }
+  // Stereo points not yet in a track become landmarks...
+  for (size_t i = 0; i < pair.size(); ++i) {
+    const int kp = pair.point_keypoint[i];
+    if (wp.landmark_of_keypoint[kp] < 0) new_landmark(kp, ToEigen(pair.point_in_left[i]), pair.colors[i]);
+  }
+  // ...and so do the strongest keypoints with a dense depth (index order breaks ties).
+  if (!pair.keypoint_in_left.empty() && options_.registration.max_dense_landmarks > 0) {
+    std::vector<int> candidates;
+    for (size_t kp = 0; kp < keypoints; ++kp) {
+      if (wp.landmark_of_keypoint[kp] < 0 && std::isfinite(pair.keypoint_in_left[kp][2])) {
+        candidates.push_back(static_cast<int>(kp));
+      }
+    }
+    std::stable_sort(candidates.begin(), candidates.end(), [&](int a, int b) {
+      return pair.keypoint_response[a] > pair.keypoint_response[b];
+    });
+    if (static_cast<int>(candidates.size()) > options_.registration.max_dense_landmarks) {
+      candidates.resize(options_.registration.max_dense_landmarks);
+    }
+    for (int kp : candidates) {
+      const cv::Vec3f& p = pair.keypoint_in_left[kp];
+      new_landmark(kp, Eigen::Vector3d(p[0], p[1], p[2]), pair.keypoint_colors[kp]);
+    }
+  }
+}
+
+void MapBuilder::Adjust() {
+  Window& w = *window_;
+  const StereoCalibration& c = rig_.calibration();
+  Eigen::Matrix3d r_rl;
+  Eigen::Vector3d t_rl;
+  for (int i = 0; i < 3; ++i) {
+    t_rl[i] = c.T[i];
+    for (int j = 0; j < 3; ++j) r_rl(i, j) = c.R(i, j);
+  }
+  const double fl = c.K1(0, 0), fr = c.K2(0, 0);
+  ceres::Problem::Options problem_options;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  ceres::HuberLoss loss(options_.bundle_adjustment.huber_px);
+  // Variable poses: the newest window_pairs - 1 pairs, never the segment's origin (the gauge).
+  const int first_variable =
+      std::max(1, w.pairs.back().slot - options_.bundle_adjustment.window_pairs + 2);
+  std::map<int64_t, std::array<double, 3>> points;
+  for (auto& [id, l] : w.landmarks) {
+    // A landmark seen by one camera of one pair has no depth constraint: leave it out.
+    int observations = 0;
+    for (const auto& [slot, kp] : l.track) observations += w.Find(slot) ? 1 : 0;
+    if (!l.stereo && observations < 2) continue;
+    for (const auto& [slot, kp] : l.track) {
+      Window::Pair* wp = w.Find(slot);
+      if (!wp) continue;
+      auto [it, inserted] = points.try_emplace(id, std::array<double, 3>{l.point_in_world.x(), l.point_in_world.y(),
+                                                                        l.point_in_world.z()});
+      const int i = wp->point_of_keypoint[kp];
+      if (i >= 0) {
+        auto* cost = new ceres::AutoDiffCostFunction<StereoReprojectionCost, 4, 6, 3>(new StereoReprojectionCost(
+            wp->left_normalized[kp], wp->right_normalized[i], r_rl, t_rl, fl, fr));
+        problem.AddResidualBlock(cost, &loss, wp->cam_from_world.data(), it->second.data());
+      } else {
+        auto* cost = new ceres::AutoDiffCostFunction<MonoReprojectionCost, 2, 6, 3>(
+            new MonoReprojectionCost(wp->left_normalized[kp], fl));
+        problem.AddResidualBlock(cost, &loss, wp->cam_from_world.data(), it->second.data());
+      }
+    }
+  }
+  bool any_variable = false;
+  for (Window::Pair& wp : w.pairs) {
+    if (!problem.HasParameterBlock(wp.cam_from_world.data())) continue;
+    if (wp.slot < first_variable) {
+      problem.SetParameterBlockConstant(wp.cam_from_world.data());
+    } else {
+      any_variable = true;
+    }
+  }
+  if (!any_variable) return;
+  ceres::Solver::Options solver;
+  solver.linear_solver_type = ceres::DENSE_SCHUR;
+  solver.max_num_iterations = options_.bundle_adjustment.max_iterations;
+  solver.num_threads = 1;  // the map stage is serial; one thread keeps runs bit-identical
+  solver.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver, &problem, &summary);
+  if (!summary.IsSolutionUsable()) return;
+  MapSegment& segment = segments_.back();
+  for (Window::Pair& wp : w.pairs) segment.pairs[wp.slot].world_from_left = WorldFromCamFromParams(wp.cam_from_world);
+  for (const auto& [id, p] : points) w.landmarks.at(id).point_in_world = Eigen::Vector3d(p[0], p[1], p[2]);
+}
+
+void MapBuilder::Retire(bool all) {
+  Window& w = *window_;
+  MapSegment& segment = segments_.back();
+  const StereoCalibration& c = rig_.calibration();
+  const size_t keep = all ? 0
+                          : static_cast<size_t>(std::max(options_.registration.window_pairs,
+                                                         options_.bundle_adjustment.window_pairs));
+  while (w.pairs.size() > keep) {
+    Window::Pair& oldest = w.pairs.front();
+    const Eigen::Isometry3d world_from_left = segment.pairs[oldest.slot].world_from_left;
+    // Landmarks that no later pair sees are final now.
+    for (auto it = w.landmarks.begin(); it != w.landmarks.end();) {
+      Window::Landmark& l = it->second;
+      if (l.last_slot > oldest.slot) {
+        ++it;
+        continue;
+      }
+      // A dense-depth keypoint seen by one pair only adds nothing the dense points do not.
+      if (!l.stereo && l.track.size() < 2) {
+        it = w.landmarks.erase(it);
+        continue;
+      }
+      MapPoint point;
+      point.id = it->first;
+      point.point_in_world = l.point_in_world;
+      point.color = l.color;
+      point.track = l.track;
+      double error_sum = 0;
+      int error_count = 0;
+      for (const auto& [slot, kp] : l.track) {
+        const Window::Pair* wp = w.Find(slot);
+        if (!wp) continue;
+        const Eigen::Vector3d p = WorldFromCamFromParams(wp->cam_from_world).inverse() * l.point_in_world;
+        error_sum += c.K1(0, 0) * (p.head<2>() / p.z() - wp->left_normalized[kp]).norm();
+        ++error_count;
+        const int i = wp->point_of_keypoint[kp];
+        if (i < 0) continue;
+        const cv::Vec3d q_cv = rig_.RightFromLeft(cv::Vec3d(p.x(), p.y(), p.z()));
+        const Eigen::Vector3d q(q_cv[0], q_cv[1], q_cv[2]);
+        error_sum += c.K2(0, 0) * (q.head<2>() / q.z() - wp->right_normalized[i]).norm();
+        ++error_count;
+      }
+      point.error_px = error_count > 0 ? error_sum / error_count : 0.0;
+      segment.surface->Add(point.point_in_world, point.color,
+                           options_.landmark_weight * static_cast<double>(l.track.size()));
+      segment.points.push_back(std::move(point));
+      it = w.landmarks.erase(it);
+    }
+    if (options_.dense_weight > 0) {
+      for (size_t i = 0; i < oldest.dense_in_left.size(); ++i) {
+        const cv::Vec3f& p = oldest.dense_in_left[i];
+        segment.surface->Add(world_from_left * Eigen::Vector3d(p[0], p[1], p[2]), oldest.dense_colors[i],
+                             options_.dense_weight);
+      }
+    }
+    // The pair's observations of landmarks that were kept, for the COLMAP model.
+    MapPairImages& images = segment.images[oldest.slot];
+    for (size_t kp = 0; kp < oldest.landmark_of_keypoint.size(); ++kp) {
+      const int64_t id = oldest.landmark_of_keypoint[kp];
+      if (id < 0) continue;
+      images.left_px.push_back(oldest.left_px[kp]);
+      images.left_keypoint.push_back(static_cast<int>(kp));
+      images.left_point_ids.push_back(id);
+      const int i = oldest.point_of_keypoint[kp];
+      if (i < 0) continue;
+      images.right_px.push_back(oldest.right_px[i]);
+      images.right_keypoint.push_back(static_cast<int>(kp));
+      images.right_point_ids.push_back(id);
+    }
+    segment.pairs[oldest.slot].final = true;
+    w.pairs.pop_front();
+  }
+  segment.surface->UpdateMesh();
+}
+
+void MapBuilder::Finish() {
+  if (!segments_.empty()) Retire(true);
+}
+
+size_t MapBuilder::map_bytes() const {
+  size_t bytes = 0;
+  for (const MapSegment& s : segments_) {
+    if (s.surface) bytes += s.surface->Stats().bytes;
+    for (const MapPoint& p : s.points) bytes += sizeof(MapPoint) + p.track.size() * sizeof(std::pair<int, int>);
+    for (const MapPairImages& im : s.images)
+      bytes += sizeof(MapPairImages) + (im.left_px.size() + im.right_px.size()) *
+                                           (sizeof(Eigen::Vector2f) + sizeof(int) + sizeof(int64_t));
+    bytes += s.pairs.size() * sizeof(MapPair);
+  }
+  return bytes;
+}
+
+size_t MapBuilder::window_bytes() const {
+  size_t bytes = 0;
+  for (const Window::Pair& p : window_->pairs)
+    bytes += p.left_normalized.size() * (2 * sizeof(double) + sizeof(Eigen::Vector2f) + sizeof(int) + sizeof(int64_t)) +
+             p.right_normalized.size() * (2 * sizeof(double) + sizeof(Eigen::Vector2f)) +
+             p.dense_in_left.size() * (sizeof(cv::Vec3f) + sizeof(cv::Vec3b));
+  for (const auto& [id, l] : window_->landmarks)
+    bytes += sizeof(l) + l.descriptor.total() * l.descriptor.elemSize() + l.track.size() * sizeof(std::pair<int, int>);
+  return bytes;
+}
+
+}  // namespace reefmesh

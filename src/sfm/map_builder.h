@@ -1,0 +1,207 @@
+#pragma once
+// One growing, metric map of a dive from its stereo pairs, in selection order.
+//
+// Each new pair is registered to the map: its left-image descriptors are matched to the
+// landmarks seen in the last pairs, and PnP + RANSAC on those 2D-3D matches (refined by
+// Levenberg-Marquardt) gives its pose; the stereo baseline fixes the scale, so the track is
+// metric. Matched points join the landmarks' tracks, the others become new landmarks. A windowed
+// bundle adjustment (Ceres, robust loss, the rig fixed) then refines the last pairs' poses and
+// their landmarks. A pair leaving the window has its final pose: its dense points and the
+// landmarks nobody in the window sees any more are fused into the segment's height map and
+// dropped, so memory grows with the area mapped only.
+//
+// When a pair cannot be registered (no overlap, blur), the current segment is closed and the
+// pair starts a new segment in its own frame. World frame of segment k: the left camera of its
+// first pair (OpenCV axes, metres). No threads, no I/O: the flow graph's map stage calls AddPair.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <array>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "geometry/stereo_rig.h"
+#include "mesh/height_map.h"
+#include "sfm/pair_observation.h"
+#include "util/enum.h"
+#include "util/status.h"
+
+namespace reefmesh {
+
+struct RegistrationOptions {
+  // Register against the landmarks seen in the last this many registered pairs.
+  int window_pairs = 3;
+  // Lowe ratio of descriptor matches between the new pair's points and the landmarks.
+  double ratio = 0.8;
+  // A pair with fewer valid points is not added to the map.
+  int min_points = 10;
+  // Fewer PnP inliers than this: tracking is lost and a new segment starts.
+  int min_inliers = 20;
+  // RANSAC inlier threshold, original left pixels.
+  double ransac_threshold_px = 2.0;
+  // RANSAC iteration limit (seeded, so runs repeat exactly).
+  int ransac_iterations = 1000;
+  // RANSAC confidence in (0, 1).
+  double ransac_confidence = 0.999;
+  // An inlier joins the landmark's track only if the pair's own 3D point (stereo or dense) lies
+  // within this fraction of its depth from the landmark (guards tracks against repeated texture).
+  double max_track_disagreement = 0.03;
+  // Keypoints with a dense depth (no stereo match) that become landmarks, per pair, strongest
+  // first: they give registration many more 2D-3D matches than the stereo points alone.
+  int max_dense_landmarks = 1500;
+
+  Status Check() const;
+  template <typename V>
+  void Visit(V& v) {
+    v("window_pairs", window_pairs);
+    v("ratio", ratio);
+    v("min_points", min_points);
+    v("min_inliers", min_inliers);
+    v("ransac_threshold_px", ransac_threshold_px);
+    v("ransac_iterations", ransac_iterations);
+    v("ransac_confidence", ransac_confidence);
+    v("max_track_disagreement", max_track_disagreement);
+    v("max_dense_landmarks", max_dense_landmarks);
+  }
+};
+
+struct BundleAdjustmentOptions {
+  // Refine the last pairs' poses and landmarks after each registration.
+  bool enabled = true;
+  // Poses refined: the last this many registered pairs, of which the oldest stays fixed.
+  int window_pairs = 5;
+  // Levenberg-Marquardt iteration limit per adjustment.
+  int max_iterations = 15;
+  // Huber loss scale, pixels: observations beyond it count linearly, not quadratically.
+  double huber_px = 1.0;
+
+  Status Check() const;
+  template <typename V>
+  void Visit(V& v) {
+    v("enabled", enabled);
+    v("window_pairs", window_pairs);
+    v("max_iterations", max_iterations);
+    v("huber_px", huber_px);
+  }
+};
+
+struct MapOptions {
+  // Registration of each pair to the map.
+  RegistrationOptions registration;
+  // Windowed bundle adjustment.
+  BundleAdjustmentOptions bundle_adjustment;
+  // Fusion of points into the height map and its mesh.
+  FusionOptions fusion;
+  // Fusion weight of a landmark per pair that saw it.
+  double landmark_weight = 1.0;
+  // Fusion weight of one dense (semi-global matching) point.
+  double dense_weight = 0.25;
+
+  Status Check() const;
+  template <typename V>
+  void Visit(V& v) {
+    v("registration", registration);
+    v("bundle_adjustment", bundle_adjustment);
+    v("fusion", fusion);
+    v("landmark_weight", landmark_weight);
+    v("dense_weight", dense_weight);
+  }
+};
+
+enum class RegistrationStatus {
+  kOrigin,      // first pair of a segment: its left camera is the segment's world frame
+  kRegistered,  // registered to the current segment
+  kLost,        // could not be registered: it starts a new segment (as its origin)
+  kNoPoints,    // too few valid points: not in the map
+};
+constexpr std::array<EnumName<RegistrationStatus>, 4> kRegistrationStatusNames{{
+    {RegistrationStatus::kOrigin, "origin"},
+    {RegistrationStatus::kRegistered, "registered"},
+    {RegistrationStatus::kLost, "lost"},
+    {RegistrationStatus::kNoPoints, "no_points"},
+}};
+constexpr std::span<const EnumName<RegistrationStatus>> EnumNames(RegistrationStatus) {
+  return kRegistrationStatusNames;
+}
+
+struct PairRegistration {
+  RegistrationStatus status = RegistrationStatus::kNoPoints;
+  int segment = -1;         // segment the pair is in, -1 when not in the map
+  int landmark_matches = 0;  // descriptor matches to landmarks
+  int inliers = 0;           // PnP inliers
+  int track_joins = 0;       // points that joined an existing landmark
+  double register_ms = 0, bundle_ms = 0, fusion_ms = 0;
+};
+
+// A registered pair of a segment.
+struct MapPair {
+  int64_t pair_index = 0;
+  int64_t left_frame = 0;
+  double left_time_s = 0;
+  Eigen::Isometry3d world_from_left = Eigen::Isometry3d::Identity();
+  bool final = false;  // left the bundle adjustment window: the pose no longer changes
+};
+
+// A finished landmark: refined position and its observations (for the COLMAP model).
+struct MapPoint {
+  int64_t id = 0;
+  Eigen::Vector3d point_in_world = Eigen::Vector3d::Zero();
+  cv::Vec3b color;
+  double error_px = 0;  // mean reprojection error over its observations
+  // (pair slot in the segment, left keypoint index in that pair); a keypoint that is one of the
+  // pair's stereo points is seen in the right image too.
+  std::vector<std::pair<int, int>> track;
+};
+
+// A pair's 2D observations of landmarks, kept for the COLMAP model once its pose is final.
+struct MapPairImages {
+  std::vector<Eigen::Vector2f> left_px;   // original pixels
+  std::vector<int> left_keypoint;         // keypoint index of each left observation
+  std::vector<int64_t> left_point_ids;    // its landmark
+  std::vector<Eigen::Vector2f> right_px;  // the stereo points' right pixels
+  std::vector<int> right_keypoint;        // keypoint index (left) of each right observation
+  std::vector<int64_t> right_point_ids;
+};
+
+struct MapSegment {
+  std::vector<MapPair> pairs;             // registration order; slot = index here
+  std::vector<MapPairImages> images;      // per slot, filled when the pair's pose is final
+  std::vector<MapPoint> points;           // finished landmarks
+  std::unique_ptr<HeightMap> surface;     // null until the segment has its first pair
+};
+
+class MapBuilder {
+ public:
+  // Throws InputError for options failing Check().
+  MapBuilder(const StereoRig& rig, const MapOptions& options);
+  ~MapBuilder();
+
+  // Adds the next pair (pairs must come in selection order).
+  PairRegistration AddPair(const PairObservation& pair);
+  // Finalises every pose and fuses what is left in the windows.
+  void Finish();
+
+  int num_segments() const { return static_cast<int>(segments_.size()); }
+  const MapSegment& segment(int k) const { return segments_.at(k); }
+  // Bytes held by the map (height maps and finished landmarks) and by the window state.
+  size_t map_bytes() const;
+  size_t window_bytes() const;
+
+ private:
+  struct Window;
+  void StartSegment(const PairObservation& pair);
+  bool Register(const PairObservation& pair, Eigen::Isometry3d* world_from_left,
+                std::vector<int64_t>* landmark_of_keypoint, PairRegistration* result);
+  void AddToWindow(const PairObservation& pair, const Eigen::Isometry3d& world_from_left,
+                   const std::vector<int64_t>& landmark_of_keypoint, PairRegistration* result);
+  void Adjust();
+  void Retire(bool all);
+
+  StereoRig rig_;
+  MapOptions options_;
+  std::vector<MapSegment> segments_;
+  std::unique_ptr<Window> window_;  // landmarks and pairs of the current segment still in play
+};
+
+}  // namespace reefmesh
