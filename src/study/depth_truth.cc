@@ -171,8 +171,10 @@ DepthAccuracy ScoreDepths(const std::vector<cv::Point2d>& left_px,
     if (!gt[i]) continue;
     ++a.compared;
     const double z = depth_m[i];
-    const double err = std::isfinite(z) && z > 0 ? std::abs(z - *gt[i]) / *gt[i]
-                                                 : std::numeric_limits<double>::infinity();
+    // A point behind the camera (z <= 0) is more than 100% off, so it counts as wrong while
+    // medians stay finite; only a point at infinity has an infinite error.
+    const double err =
+        std::isfinite(z) ? std::abs(z - *gt[i]) / *gt[i] : std::numeric_limits<double>::infinity();
     errors.push_back(err);
     if (err <= 0.01) ++a.within_1pct;
     if (err <= 0.05) ++a.within_5pct;

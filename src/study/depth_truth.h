@@ -79,8 +79,8 @@ class DepthTruth {
 };
 
 // Accuracy of estimated depths against the truth. A point "compared" has a known true depth;
-// its error is |z - z_true| / z_true (a point behind the camera or at infinity counts as an
-// error above 5%, i.e. a wrong match).
+// its error is |z - z_true| / z_true (a point behind the camera is over 100% off, one at infinity
+// infinitely; both count as wrong matches).
 struct DepthAccuracy {
   int points = 0;               // points with an estimated depth
   int compared = 0;             // of which the true depth is known
