@@ -408,3 +408,36 @@ map:
   landmark_weight: 1
   # Fusion weight of one dense (semi-global matching) point.
   dense_weight: 0.25
+
+# Reef metrics of the mesh per cell of the seafloor plane (metrics.csv).
+metrics:
+  # Side of the square grid cells on the seafloor plane, metres; the grid is anchored at the plane
+  # origin (cell ix covers u in [ix * cell_size_m, (ix + 1) * cell_size_m)).
+  cell_size_m: 1
+  # Refuse (InputError) grids whose bounding box over the mesh has more cells than this: a cell
+  # size far too small for the mapped area.
+  max_cells: 1000000
+
+# The shaded top view of the mesh with the camera track (preview.png).
+preview:
+  # Longest side of the whole image, pixels (the map keeps metres per pixel equal in both axes).
+  max_side_px: 1200
+  # Empty border around the map, pixels.
+  margin_px: 20
+  # Height of the band under the map for the scale bar and the height legend, pixels.
+  legend_band_px: 50
+  # OpenCV colormap id for height, cv::COLORMAP_* in [0, 21]; 20 is COLORMAP_TURBO.
+  colormap: 20
+  # Heights below / above these percentiles of the mesh's vertex heights get the end colours, so
+  # that a few outliers do not wash out the colours; in [0, 100], low < high.
+  height_percentile_low: 1
+  height_percentile_high: 99
+  # Weight of the hill shading in [0, 1]: 0 colours by height only.
+  hillshade_strength: 0.6
+  # Sun for the hill shading: azimuth from the map's up (+v) toward right (+u), and altitude above
+  # the plane, degrees.
+  sun_azimuth_deg: 315
+  sun_altitude_deg: 45
+  # Camera track line thickness and start marker radius, pixels.
+  track_thickness_px: 2
+  start_radius_px: 6

@@ -18,7 +18,8 @@ Status Config::Check() const {
   const std::pair<const char*, Status> checks[] = {
       {"", pair.Check()},           {"video.", video.Check()}, {"sync.", sync.Check()},
       {"select.", select.Check()}, {"run.", run.Check()},
-      {"dense.", dense.Check()},   {"map.", map.Check()},
+      {"dense.", dense.Check()},   {"map.", map.Check()},     {"metrics.", metrics.Check()},
+      {"preview.", preview.Check()},
   };
   for (const auto& [prefix, status] : checks) {
     if (!status.ok()) return status.WithPrefix(prefix);

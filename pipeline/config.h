@@ -11,6 +11,8 @@
 #include "reconstruct/pair_reconstruction.h"
 #include "run_options.h"
 #include "geometry/dense_stereo.h"
+#include "mesh/preview.h"
+#include "mesh/reef_metrics.h"
 #include "select/pair_selector.h"
 #include "sfm/map_builder.h"
 #include "sync/sync.h"
@@ -34,6 +36,10 @@ struct Config {
   DenseStereoOptions dense;
   // The growing map: registration, bundle adjustment, fusion.
   MapOptions map;
+  // Reef metrics of the mesh per cell of the seafloor plane (metrics.csv).
+  MetricsOptions metrics;
+  // The shaded top view of the mesh with the camera track (preview.png).
+  PreviewOptions preview;
 
   Status Check() const;
   template <typename V>
@@ -45,6 +51,8 @@ struct Config {
     v("run", run);
     v("dense", dense);
     v("map", map);
+    v("metrics", metrics);
+    v("preview", preview);
   }
 };
 

@@ -23,6 +23,7 @@
 #include "io/dive_gt.h"
 #include "io/image_io.h"
 #include "io/ply.h"
+#include "map_outputs.h"
 #include "pair_checkpoint.h"
 #include "pair_command.h"
 #include "progress.h"
@@ -187,50 +188,6 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib, con
   return o;
 }
 
-std::vector<PlyVertex> MeshVertices(const FusedMesh& mesh) {
-  std::vector<PlyVertex> v;
-  v.reserve(mesh.vertices.size());
-  for (size_t i = 0; i < mesh.vertices.size(); ++i) {
-    const Eigen::Vector3d& p = mesh.vertices[i];
-    const cv::Vec3b c = mesh.colors[i];
-    v.push_back({static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()), c[2], c[1], c[0], 0.f});
-  }
-  return v;
-}
-
-std::vector<TrajectoryPose> Trajectory(const MapSegment& segment) {
-  std::vector<TrajectoryPose> poses;
-  for (const MapPair& p : segment.pairs) {
-    TrajectoryPose t;
-    t.left_frame = static_cast<int>(p.left_frame);
-    t.timestamp_s = p.left_time_s;
-    cv::Matx44d m = cv::Matx44d::eye();
-    const Eigen::Matrix4d e = p.world_from_left.matrix();
-    for (int r = 0; r < 4; ++r)
-      for (int c = 0; c < 4; ++c) m(r, c) = e(r, c);
-    t.recon_from_left = m;
-    poses.push_back(t);
-  }
-  return poses;
-}
-
-// Writes a segment's mesh, landmark points and trajectory into dir (atomically, file by file).
-void WriteSegment(const fs::path& dir, const MapSegment& segment) {
-  if (segment.pairs.empty() || !segment.surface) return;
-  const FusedMesh mesh = segment.surface->Mesh();
-  std::vector<PlyFace> faces(mesh.faces.begin(), mesh.faces.end());
-  WriteMeshPly((dir / "mesh.ply").string(), MeshVertices(mesh), faces);
-  std::vector<PlyVertex> points;
-  points.reserve(segment.points.size());
-  for (const MapPoint& p : segment.points) {
-    points.push_back({static_cast<float>(p.point_in_world.x()), static_cast<float>(p.point_in_world.y()),
-                      static_cast<float>(p.point_in_world.z()), p.color[2], p.color[1], p.color[0],
-                      static_cast<float>(p.error_px)});
-  }
-  WritePointsPly((dir / "points.ply").string(), points);
-  WriteTrajectory((dir / "trajectory.txt").string(), Trajectory(segment));
-}
-
 void EnsureDir(const fs::path& dir) {
   std::error_code ec;
   fs::create_directories(dir, ec);
@@ -343,7 +300,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
           ++registration_counts[o.row["registration"].get<std::string>()];
           if (config.run.snapshot_every_pairs > 0 && rows.size() % config.run.snapshot_every_pairs == 0 &&
               map.num_segments() > 0) {
-            WriteSegment(args.out_dir, map.segment(0));
+            WriteMapSnapshot(args.out_dir, map.segment(0));
           }
           std::string csv = std::string(kCsvHeader) + "\n";
           for (const auto& r : rows) csv += CsvLine(r) + "\n";
@@ -375,17 +332,12 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
     const MapSegment& segment = map.segment(k);
     const fs::path dir = k == 0 ? fs::path(args.out_dir) : fs::path(args.out_dir) / "segments" / std::to_string(k);
     EnsureDir(dir);
-    WriteSegment(dir, segment);
-    const FusionStats fusion = segment.surface->Stats();
-    segments.push_back({{"segment", k},
-                        {"folder", k == 0 ? "." : "segments/" + std::to_string(k)},
-                        {"pairs", segment.pairs.size()},
-                        {"first_pair", segment.pairs.front().pair_index},
-                        {"last_pair", segment.pairs.back().pair_index},
-                        {"landmarks", segment.points.size()},
-                        {"mesh_vertices", fusion.confirmed_cells},
-                        {"fusion_samples_accepted", fusion.samples_accepted},
-                        {"fusion_samples_rejected", fusion.samples_rejected}});
+    nlohmann::json summary = WriteMapOutputs(dir.string(), segment, calib, config);
+    summary["segment"] = k;
+    summary["folder"] = k == 0 ? "." : "segments/" + std::to_string(k);
+    summary["first_pair"] = segment.pairs.front().pair_index;
+    summary["last_pair"] = segment.pairs.back().pair_index;
+    segments.push_back(summary);
   }
   if (map.num_segments() > 1) {
     log->warn("tracking was lost {} times: segments 1..{} are under segments/ in their own frames",
