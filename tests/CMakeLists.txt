@@ -62,6 +62,13 @@ reefmesh_test(video_writer_test SOURCES io/video_writer_test.cc DEPS reefmesh_io
 
 # reefmesh run, the whole-dive flow graph.
 reefmesh_test(run_command_test SOURCES pipeline/run_command_test.cc DEPS reefmesh_pipeline PkgConfig::FFMPEG)
+# `reefmesh run` as a subprocess (kill -9/SIGTERM and resume, full disk, bad inputs); the
+# LD_PRELOAD shim simulates a full disk and slows renames.
+add_library(reefmesh_fault_shim SHARED cli/fault_injection_shim.cc)
+target_link_libraries(reefmesh_fault_shim PRIVATE ${CMAKE_DL_LIBS})
+reefmesh_test(run_cli_test SOURCES cli/run_cli_test.cc DEPS reefmesh_io PkgConfig::FFMPEG opencv_imgproc nlohmann_json::nlohmann_json)
+target_compile_definitions(run_cli_test PRIVATE REEFMESH_FAULT_SHIM="$<TARGET_FILE:reefmesh_fault_shim>")
+add_dependencies(run_cli_test reefmesh reefmesh_fault_shim)
 
 # reefmesh study (study owner).
 reefmesh_test(study_test SOURCES pipeline/study_command_test.cc study/depth_truth_test.cc DEPS reefmesh_pipeline opencv_imgcodecs)
