@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# Whole `reefmesh run` on a 1280x720 30 fps synthetic stereo dive (not a test; see docs/run.md):
+#   1. wall time against the video duration on 2 threads (goal >= 2x real time),
+#   2. speed-up from 1 to 2 threads (goal >= 1.7x),
+#   3. peak RSS of a 5x longer dive (the same chapter joined 5 times) against the short one
+#      (goal within 10%).
+# The dive (`reefmesh synth --preset clear`, right offset 0 so that joined chapters stay in step)
+# is rendered once and cached in WORK. The machine may be shared: the load average is printed
+# next to every figure.
+# Usage: benchmarks/run_benchmark.sh [path/to/reefmesh] [work dir]   (env DURATION_S, default 6)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BIN=$(realpath "${1:-build/bin/reefmesh}")
+WORK=${2:-/tmp/reefmesh_run_benchmark}
+DURATION_S=${DURATION_S:-6}
+DIVE=$WORK/dive_${DURATION_S}s
+mkdir -p "$WORK"
+if [[ ! -f $DIVE/right.mp4 ]]; then
+  echo "rendering $DIVE (1280x720, ${DURATION_S} s; slow, cached for later runs)"
+  "$BIN" synth --preset clear --seed 1 --duration "$DURATION_S" --set right_offset_frames=0 \
+    --out "$DIVE" > "$WORK/synth.log" 2>&1
+fi
+
+# run <name> <threads> <left/right chapter list>: one whole run, prints wall, real-time factor,
+# peak RSS (run.json and /usr/bin/time -v) and the 1-minute load average at the start.
+run() {
+  local name=$1 threads=$2 chapters=$3
+  local out=$WORK/out_$name
+  rm -rf "$out"
+  local load
+  load=$(cut -d' ' -f1 /proc/loadavg)
+  /usr/bin/time -v "$BIN" run --left "$chapters" --right "${chapters//left/right}" \
+    --calib "$DIVE/calib.yaml" --out "$out" --threads "$threads" > "$WORK/$name.log" 2> "$WORK/$name.time"
+  python3 - "$out/run.json" "$WORK/$name.time" "$name" "$threads" "$load" <<'PY'
+import json, re, sys
+r = json.load(open(sys.argv[1]))
+t = open(sys.argv[2]).read()
+rss_kb = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", t).group(1))
+print(f"{sys.argv[3]:6s} threads {sys.argv[4]}  video {r['video']['duration_s']:.1f} s  "
+      f"wall {r['wall_s']:.1f} s  real-time factor {r['real_time_factor']:.2f}x  "
+      f"pairs {r['counts']['pairs']}  peak RSS {r['peak_rss_mb']:.0f} MB (time -v {rss_kb / 1024:.0f} MB)  "
+      f"load {sys.argv[5]}")
+PY
+}
+
+short=$DIVE/left.mp4
+long=$short,$short,$short,$short,$short
+run short2 2 "$short"
+run short1 1 "$short"
+run long2 2 "$long"
+python3 - "$WORK" <<'PY'
+import json, sys
+w = sys.argv[1]
+j = {n: json.load(open(f"{w}/out_{n}/run.json")) for n in ("short1", "short2", "long2")}
+print(f"speed-up 1 -> 2 threads: {j['short1']['wall_s'] / j['short2']['wall_s']:.2f}x (goal >= 1.7x)")
+print(f"real time on 2 threads: {j['short2']['real_time_factor']:.2f}x (goal >= 2x)")
+print(f"peak RSS 5x longer / short: {j['long2']['peak_rss_mb'] / j['short2']['peak_rss_mb']:.3f} (goal <= 1.10)")
+PY
