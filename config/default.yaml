@@ -401,9 +401,9 @@ map:
     # cell's mean...
     outlier_sigmas: 3
     # ...and more than this far from it, metres (noise floor, so tight cells do not reject noise).
-    outlier_min_m: 0.01
+    outlier_min_m: 0.03
     # Drop a mesh triangle whose longest 3D edge exceeds this many cell sizes (holes stay holes).
-    max_edge_cells: 3
+    max_edge_cells: 6
   # Fusion weight of a landmark per pair that saw it.
   landmark_weight: 1
   # Fusion weight of one dense (semi-global matching) point.

@@ -72,8 +72,14 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
                                      options_.max_lr_difference_px, 0, options_.uniqueness_ratio,
                                      options_.speckle_window_px, options_.speckle_range_px,
                                      cv::StereoSGBM::MODE_SGBM);
-  cv::Mat disparity16;
-  sgbm->compute(l, r, disparity16);
+  // SGBM leaves the leftmost min + num disparities columns unmatched; padding both images on the
+  // left lets it match every pixel whose partner is inside the right image.
+  const int pad = min_disparity_ + num_disparities_;
+  cv::copyMakeBorder(l, l, 0, 0, pad, 0, cv::BORDER_REPLICATE);
+  cv::copyMakeBorder(r, r, 0, 0, pad, 0, cv::BORDER_REPLICATE);
+  cv::Mat padded16;
+  sgbm->compute(l, r, padded16);
+  const cv::Mat disparity16 = padded16(cv::Rect(pad, 0, size_.width, size_.height)).clone();
   DensePoints out;
   out.disparity16 = disparity16;
   std::vector<cv::Vec3d> points;

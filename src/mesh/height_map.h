@@ -31,9 +31,9 @@ struct FusionOptions {
   // cell's mean...
   double outlier_sigmas = 3.0;
   // ...and more than this far from it, metres (noise floor, so tight cells do not reject noise).
-  double outlier_min_m = 0.01;
+  double outlier_min_m = 0.03;
   // Drop a mesh triangle whose longest 3D edge exceeds this many cell sizes (holes stay holes).
-  double max_edge_cells = 3.0;
+  double max_edge_cells = 6.0;
 
   Status Check() const;
   template <typename V>
