@@ -21,13 +21,17 @@ add_dependencies(cli_test reefmesh)
 
 # Per-pair pipeline layers (issue 3). Each list is owned by that layer's author.
 set(FEATURES_TEST_SOURCES features/detect_test.cc features/match_test.cc features/outlier_rule_test.cc)
-set(GEOMETRY_TEST_SOURCES geometry/stereo_rig_test.cc geometry/triangulation_test.cc geometry/match_filter_test.cc geometry/subpixel_test.cc geometry/middlebury_test.cc)
-set(MESH_TEST_SOURCES mesh/delaunay_surface_test.cc mesh/reef_metrics_test.cc mesh/preview_test.cc)
+set(GEOMETRY_TEST_SOURCES geometry/stereo_rig_test.cc geometry/triangulation_test.cc geometry/match_filter_test.cc geometry/subpixel_test.cc geometry/middlebury_test.cc geometry/dense_stereo_test.cc)
+set(MESH_TEST_SOURCES mesh/delaunay_surface_test.cc mesh/reef_metrics_test.cc mesh/preview_test.cc mesh/height_map_test.cc)
 reefmesh_test(features_test SOURCES ${FEATURES_TEST_SOURCES} DEPS reefmesh_features opencv_imgcodecs)
 reefmesh_test(geometry_test SOURCES ${GEOMETRY_TEST_SOURCES} DEPS reefmesh_geometry opencv_imgcodecs)
 reefmesh_test(mesh_test SOURCES ${MESH_TEST_SOURCES} DEPS reefmesh_mesh opencv_imgcodecs)
 
 reefmesh_test(reconstruct_test SOURCES reconstruct/pair_reconstruction_test.cc DEPS reefmesh_reconstruct opencv_imgcodecs)
+
+# The growing map of issue 7: registration, bundle adjustment, fusion; its per-pair checkpoint.
+reefmesh_test(sfm_test SOURCES sfm/map_builder_test.cc DEPS reefmesh_sfm)
+reefmesh_test(pair_checkpoint_test SOURCES pipeline/pair_checkpoint_test.cc DEPS reefmesh_pipeline)
 
 # reefmesh pair, end to end.
 reefmesh_test(pair_cli_test SOURCES cli/pair_cli_test.cc DEPS reefmesh_io opencv_imgcodecs nlohmann_json::nlohmann_json)

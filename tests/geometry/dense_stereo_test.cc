@@ -1,0 +1,141 @@
+#include "geometry/dense_stereo.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <opencv2/imgproc.hpp>
+
+#include "util/status.h"
+
+namespace reefmesh {
+namespace {
+
+constexpr double kFocalPx = 500.0;
+constexpr double kBaselineM = 0.1;
+constexpr double kDepthM = 1.9;  // disparity f B / Z = 26.32 px: not a whole pixel
+
+// An ideal rectified rig: same intrinsics, no distortion, right camera 10 cm to the right
+// (X_right = X_left + T with T = (-B, 0, 0)).
+StereoCalibration IdealCalibration() {
+  StereoCalibration c;
+  c.image_width = 640;
+  c.image_height = 480;
+  c.K1 = cv::Matx33d(kFocalPx, 0, 319.5, 0, kFocalPx, 239.5, 0, 0, 1);
+  c.K2 = c.K1;
+  c.D1 = {0, 0, 0, 0, 0};
+  c.D2 = c.D1;
+  c.R = cv::Matx33d::eye();
+  c.T = cv::Vec3d(-kBaselineM, 0, 0);
+  return c;
+}
+
+// A band-limited random texture: a fronto-parallel plane at kDepthM seen by the left camera.
+cv::Mat Texture() {
+  cv::Mat noise(480, 640, CV_8U);
+  cv::RNG rng(42);
+  rng.fill(noise, cv::RNG::UNIFORM, 0, 256);
+  cv::Mat texture;
+  cv::GaussianBlur(noise, texture, cv::Size(0, 0), 1.5);
+  cv::normalize(texture, texture, 0, 255, cv::NORM_MINMAX);
+  return texture;
+}
+
+// The same plane in the right camera: right(u, v) = left(u + d, v).
+cv::Mat ShiftedLeft(const cv::Mat& left, double disparity_px) {
+  const cv::Matx23d m(1, 0, disparity_px, 0, 1, 0);
+  cv::Mat right;
+  cv::warpAffine(left, right, m, left.size(), cv::INTER_CUBIC | cv::WARP_INVERSE_MAP,
+                 cv::BORDER_REFLECT);
+  return right;
+}
+
+// Left colour image whose colour encodes the pixel, to check where colours come from.
+cv::Mat PixelColours() {
+  cv::Mat bgr(480, 640, CV_8UC3);
+  for (int y = 0; y < bgr.rows; ++y)
+    for (int x = 0; x < bgr.cols; ++x) bgr.at<cv::Vec3b>(y, x) = cv::Vec3b(x % 256, y % 256, 77);
+  return bgr;
+}
+
+class DenseStereoTest : public ::testing::Test {
+ protected:
+  DenseStereoTest() : rig_(IdealCalibration()) {
+    left_ = Texture();
+    right_ = ShiftedLeft(left_, kFocalPx * kBaselineM / kDepthM);
+  }
+  StereoRig rig_;
+  cv::Mat left_, right_;
+};
+
+TEST_F(DenseStereoTest, FrontoParallelPlaneComesBackAtItsDepth) {
+  const DenseStereo dense(rig_, {});
+  const cv::Mat colours = PixelColours();
+  const DensePoints out = dense.Compute(left_, right_, colours);
+  ASSERT_EQ(out.points_in_left.size(), out.colors.size());
+  ASSERT_EQ(out.points_in_left.size(), out.left_px.size());
+  // At least 320 x 240 matched pixels sampled every 2nd pixel (19200), less the left band whose
+  // partners are outside the right image (d = 26 of 640 columns).
+  EXPECT_GT(out.points_in_left.size(), 17000u);
+  std::vector<double> rel;
+  for (size_t i = 0; i < out.points_in_left.size(); ++i) {
+    const cv::Vec3f& p = out.points_in_left[i];
+    rel.push_back(std::abs(p[2] - kDepthM) / kDepthM);
+    // Colours come from the original left image at the point's pixel.
+    const int x = static_cast<int>(std::lround(out.left_px[i].x));
+    const int y = static_cast<int>(std::lround(out.left_px[i].y));
+    ASSERT_EQ(out.colors[i], colours.at<cv::Vec3b>(y, x));
+  }
+  std::sort(rel.begin(), rel.end());
+  const double median = rel[rel.size() / 2], p90 = rel[rel.size() * 9 / 10];
+  EXPECT_LT(median, 0.01);
+  EXPECT_LT(p90, 0.02);
+  std::cout << "dense points " << out.points_in_left.size() << ", |z - Z| / Z median " << median
+            << ", p90 " << p90 << "\n";
+}
+
+TEST_F(DenseStereoTest, PointsAtLeftPixelsGiveTheDepthThere) {
+  const DenseStereo dense(rig_, {});
+  const DensePoints out = dense.Compute(left_, right_, left_);
+  const std::vector<cv::Point2f> px{{320, 240}, {400.3f, 100.7f}, {550, 420},
+                                    {150, 300}, {-20, 240},       {320, 600}};
+  const std::vector<cv::Vec3f> p = dense.PointsAtLeftPixels(out.disparity16, px);
+  ASSERT_EQ(p.size(), px.size());
+  for (size_t i = 0; i < 4; ++i) {
+    ASSERT_TRUE(std::isfinite(p[i][2])) << px[i];
+    EXPECT_NEAR(p[i][2], kDepthM, 0.01 * kDepthM) << px[i];
+    // The keypoint's own ray, not the disparity pixel's centre.
+    EXPECT_NEAR(kFocalPx * p[i][0] / p[i][2] + 319.5, px[i].x, 1e-3) << px[i];
+    EXPECT_NEAR(kFocalPx * p[i][1] / p[i][2] + 239.5, px[i].y, 1e-3) << px[i];
+  }
+  // Outside the image: no depth.
+  for (size_t i = 4; i < px.size(); ++i) EXPECT_TRUE(std::isnan(p[i][2])) << px[i];
+  EXPECT_TRUE(std::isnan(dense.PointsAtLeftPixels(cv::Mat(), px)[0][2]));
+}
+
+TEST_F(DenseStereoTest, BadOptionsNameTheKey) {
+  auto message = [&](const DenseStereoOptions& o) -> std::string {
+    try {
+      DenseStereo dense(rig_, o);
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "";
+  };
+  DenseStereoOptions o;
+  o.block_size = 4;
+  EXPECT_NE(message(o).find("dense.block_size"), std::string::npos) << message(o);
+  o = {};
+  o.max_depth_m = 0.5;  // below min_depth_m = 0.7
+  EXPECT_NE(message(o).find("dense.max_depth_m"), std::string::npos) << message(o);
+  o = {};
+  o.sample_stride_px = 0;
+  EXPECT_NE(message(o).find("dense.sample_stride_px"), std::string::npos) << message(o);
+  EXPECT_EQ(message(DenseStereoOptions{}), "");
+  const DenseStereo dense(rig_, {});
+  EXPECT_THROW(dense.Compute(left_(cv::Rect(0, 0, 320, 240)), right_, left_), InputError);
+}
+
+}  // namespace
+}  // namespace reefmesh

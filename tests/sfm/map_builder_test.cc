@@ -1,0 +1,397 @@
+#include "sfm/map_builder.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstring>
+#include <iostream>
+#include <limits>
+#include <map>
+#include <random>
+#include <set>
+
+#include "geometry/triangulation.h"
+#include "io/calibration.h"
+#include "util/status.h"
+
+namespace reefmesh {
+namespace {
+
+// The bundled sample dive's rig: 960x540, f = 753 px, 15 cm baseline, real lens distortion.
+StereoCalibration SampleCalibration() {
+  return ReadStereoCalibration(std::string(REEFMESH_TEST_DATA_DIR) +
+                               "/../../videos/sample/calib.yaml");
+}
+
+// A gently wavy floor about 2 m below (along +z of) the first camera: heights vary by +-6 cm.
+double FloorZ(double x, double y) {
+  return 2.0 + 0.04 * std::sin(2 * M_PI * x / 0.8) * std::cos(2 * M_PI * y / 1.1) +
+         0.02 * std::sin(2 * M_PI * (x + y) / 0.37);
+}
+
+// Ground truth in the style of COLMAP's synthetic scenes: points with unique descriptors and
+// camera poses along a straight transect (0.3 m steps in x, a little sway and rotation).
+struct Scene {
+  std::vector<Eigen::Vector3d> points;
+  cv::Mat descriptors;  // CV_32F, one 128-vector per point, like SIFT
+  std::vector<Eigen::Isometry3d> world_from_left;
+};
+
+Scene MakeScene(int num_pairs) {
+  Scene s;
+  std::mt19937 rng(1);
+  const double x_max = 0.3 * (num_pairs - 1) + 1.6;
+  std::uniform_real_distribution<double> ux(-1.6, x_max), uy(-1.0, 1.0);
+  for (int i = 0; i < 5000; ++i) {
+    const double x = ux(rng), y = uy(rng);
+    s.points.emplace_back(x, y, FloorZ(x, y));
+  }
+  s.descriptors.create(static_cast<int>(s.points.size()), 128, CV_32F);
+  cv::RNG(2).fill(s.descriptors, cv::RNG::UNIFORM, 0.0, 1.0);
+  for (int k = 0; k < num_pairs; ++k) {
+    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+    pose.linear() = (Eigen::AngleAxisd(0.02 * std::sin(1.3 * k + 0.2), Eigen::Vector3d::UnitZ()) *
+                     Eigen::AngleAxisd(0.015 * std::cos(0.7 * k), Eigen::Vector3d::UnitX()) *
+                     Eigen::AngleAxisd(0.01 * std::sin(0.9 * k + 1.0), Eigen::Vector3d::UnitY()))
+                        .toRotationMatrix();
+    pose.translation() =
+        Eigen::Vector3d(0.3 * k, 0.02 * std::sin(0.8 * k), 0.01 * std::cos(1.1 * k));
+    s.world_from_left.push_back(pose);
+  }
+  return s;
+}
+
+struct Observation {
+  PairObservation pair;
+  std::vector<int> scene_point_of_keypoint;  // ground truth of each keypoint
+};
+
+// What the per-pair stage would produce for pose k: every floor point seen by the left camera is a
+// keypoint (pixel noise `noise_px`, descriptor noise), those seen by both cameras are
+// triangulated from noisy pixels. `fresh_descriptors`: unrelated random descriptors instead.
+Observation Observe(const StereoRig& rig, const Scene& scene, int k, double noise_px,
+                    bool fresh_descriptors = false) {
+  std::mt19937 rng(100 + k);
+  std::normal_distribution<double> pixel_noise(0.0, 1.0);
+  std::uniform_real_distribution<float> response(0.01f, 0.1f);
+  const StereoCalibration& c = rig.calibration();
+  const Eigen::Isometry3d left_from_world = scene.world_from_left[k].inverse();
+  std::vector<cv::Vec3d> in_left;
+  std::vector<int> ids;
+  for (size_t i = 0; i < scene.points.size(); ++i) {
+    const Eigen::Vector3d p = left_from_world * scene.points[i];
+    // Well inside the range where the lens model is monotonic (no folded projections).
+    if (p.z() < 0.5 || std::abs(p.x() / p.z()) > 0.9 || std::abs(p.y() / p.z()) > 0.6) continue;
+    in_left.emplace_back(p.x(), p.y(), p.z());
+    ids.push_back(static_cast<int>(i));
+  }
+  const std::vector<cv::Point2d> left = rig.ProjectLeft(in_left), right = rig.ProjectRight(in_left);
+  auto inside = [&](const cv::Point2d& q) {
+    return q.x >= 2 && q.y >= 2 && q.x <= c.image_width - 3 && q.y <= c.image_height - 3;
+  };
+  cv::Mat descriptor_noise(1, 128, CV_32F);
+  cv::RNG desc_rng(200 + k);
+  Observation o;
+  PairObservation& pair = o.pair;
+  pair.pair_index = k;
+  pair.left_frame = 30 * k;
+  pair.left_time_s = k;
+  std::vector<cv::Point2d> stereo_left, stereo_right;
+  std::vector<int> stereo_keypoint;
+  std::vector<cv::Mat> rows;
+  for (size_t j = 0; j < in_left.size(); ++j) {
+    if (!inside(left[j])) continue;
+    const int kp = static_cast<int>(pair.keypoints_px.size());
+    const cv::Point2f l(static_cast<float>(left[j].x + noise_px * pixel_noise(rng)),
+                        static_cast<float>(left[j].y + noise_px * pixel_noise(rng)));
+    pair.keypoints_px.push_back(l);
+    pair.keypoint_response.push_back(response(rng));
+    pair.keypoint_colors.emplace_back(ids[j] % 256, (ids[j] / 256) % 256, 128);
+    desc_rng.fill(descriptor_noise, cv::RNG::NORMAL, 0.0, 0.01);
+    if (fresh_descriptors) {
+      cv::Mat fresh(1, 128, CV_32F);
+      desc_rng.fill(fresh, cv::RNG::UNIFORM, 0.0, 1.0);
+      rows.push_back(fresh);
+    } else {
+      rows.push_back(scene.descriptors.row(ids[j]) + descriptor_noise);
+    }
+    o.scene_point_of_keypoint.push_back(ids[j]);
+    if (inside(right[j])) {
+      stereo_left.emplace_back(l.x, l.y);
+      stereo_right.emplace_back(right[j].x + noise_px * pixel_noise(rng),
+                                right[j].y + noise_px * pixel_noise(rng));
+      stereo_keypoint.push_back(kp);
+    }
+  }
+  cv::vconcat(rows, pair.keypoint_descriptors);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  pair.keypoint_in_left.assign(pair.keypoints_px.size(), cv::Vec3f(nan, nan, nan));
+  const TriangulationResult t = Triangulate(rig, stereo_left, stereo_right, TriangulationOptions{});
+  for (size_t i = 0; i < t.points.size(); ++i) {
+    if (t.points[i].status != PointStatus::kValid) continue;
+    const int kp = stereo_keypoint[i];
+    pair.left_px.push_back(stereo_left[i]);
+    pair.right_px.push_back(stereo_right[i]);
+    pair.point_in_left.push_back(t.points[i].point_in_left);
+    pair.colors.push_back(pair.keypoint_colors[kp]);
+    pair.point_keypoint.push_back(kp);
+    pair.keypoint_in_left[kp] = cv::Vec3f(t.points[i].point_in_left);
+  }
+  return o;
+}
+
+std::vector<Observation> ObserveAll(const StereoRig& rig, const Scene& scene, double noise_px) {
+  std::vector<Observation> out;
+  for (int k = 0; k < static_cast<int>(scene.world_from_left.size()); ++k)
+    out.push_back(Observe(rig, scene, k, noise_px));
+  return out;
+}
+
+struct MapRun {
+  std::unique_ptr<MapBuilder> builder;
+  std::vector<PairRegistration> results;
+};
+
+MapRun Feed(const StereoRig& rig, const std::vector<Observation>& observations,
+            const MapOptions& options = {}) {
+  MapRun run;
+  run.builder = std::make_unique<MapBuilder>(rig, options);
+  for (const Observation& o : observations) run.results.push_back(run.builder->AddPair(o.pair));
+  run.builder->Finish();
+  return run;
+}
+
+struct PoseErrors {
+  double worst_position_m = 0, worst_angle_deg = 0;
+};
+
+// Estimated world_from_left of each pair of segment 0 against the truth relative to pair 0.
+PoseErrors PoseErrorsOf(const MapSegment& segment, const Scene& scene) {
+  PoseErrors e;
+  for (const MapPair& p : segment.pairs) {
+    const Eigen::Isometry3d truth =
+        scene.world_from_left[0].inverse() * scene.world_from_left[p.pair_index];
+    e.worst_position_m = std::max(e.worst_position_m,
+                                  (p.world_from_left.translation() - truth.translation()).norm());
+    const double angle =
+        Eigen::AngleAxisd(p.world_from_left.linear().transpose() * truth.linear()).angle();
+    e.worst_angle_deg = std::max(e.worst_angle_deg, angle * 180 / M_PI);
+  }
+  return e;
+}
+
+struct PointErrors {
+  double landmark_mean_m = 0;  // finished landmarks against their true points
+  double vertex_mean_m = 0;    // mesh vertices against the true floor (vertical distance)
+  int impure_tracks = 0;       // landmarks whose observations are of different true points
+  size_t landmarks = 0, vertices = 0;
+};
+
+PointErrors PointErrorsOf(const MapSegment& segment, const Scene& scene,
+                          const std::vector<Observation>& observations) {
+  PointErrors e;
+  const Eigen::Isometry3d true_from_map = scene.world_from_left[0];
+  for (const MapPoint& p : segment.points) {
+    std::set<int> truth;
+    for (const auto& [slot, kp] : p.track) {
+      const int64_t pair = segment.pairs[slot].pair_index;
+      truth.insert(observations[pair].scene_point_of_keypoint[kp]);
+    }
+    if (truth.size() != 1) ++e.impure_tracks;
+    const double err = (true_from_map * p.point_in_world - scene.points[*truth.begin()]).norm();
+    e.landmark_mean_m += err;
+  }
+  e.landmarks = segment.points.size();
+  if (e.landmarks > 0) e.landmark_mean_m /= static_cast<double>(e.landmarks);
+  const FusedMesh mesh = segment.surface->Mesh();
+  for (const Eigen::Vector3d& v : mesh.vertices) {
+    const Eigen::Vector3d t = true_from_map * v;
+    e.vertex_mean_m += std::abs(t.z() - FloorZ(t.x(), t.y()));
+  }
+  e.vertices = mesh.vertices.size();
+  if (e.vertices > 0) e.vertex_mean_m /= static_cast<double>(e.vertices);
+  return e;
+}
+
+class MapBuilderTest : public ::testing::Test {
+ protected:
+  MapBuilderTest() : rig_(SampleCalibration()), scene_(MakeScene(8)) {}
+  StereoRig rig_;
+  Scene scene_;
+};
+
+TEST_F(MapBuilderTest, NoiseFreeTransectRegistersEveryPairWithTheTruePoses) {
+  const std::vector<Observation> obs = ObserveAll(rig_, scene_, 0.0);
+  for (const Observation& o : obs) ASSERT_GT(o.pair.size(), 800u);
+  const MapRun run = Feed(rig_, obs);
+  ASSERT_EQ(run.builder->num_segments(), 1);
+  EXPECT_EQ(run.results[0].status, RegistrationStatus::kOrigin);
+  for (size_t k = 0; k < run.results.size(); ++k) {
+    EXPECT_EQ(run.results[k].segment, 0);
+    if (k > 0) {
+      EXPECT_EQ(run.results[k].status, RegistrationStatus::kRegistered) << "pair " << k;
+      EXPECT_GT(run.results[k].inliers, 500) << "pair " << k;
+      EXPECT_GT(run.results[k].track_joins, 500) << "pair " << k;
+    }
+  }
+  const MapSegment& segment = run.builder->segment(0);
+  ASSERT_EQ(segment.pairs.size(), obs.size());
+  for (size_t k = 0; k < segment.pairs.size(); ++k) {
+    EXPECT_EQ(segment.pairs[k].pair_index, static_cast<int64_t>(k));
+    EXPECT_TRUE(segment.pairs[k].final);
+  }
+  EXPECT_TRUE(segment.pairs[0].world_from_left.isApprox(Eigen::Isometry3d::Identity()));
+  const PoseErrors pose = PoseErrorsOf(segment, scene_);
+  const PointErrors points = PointErrorsOf(segment, scene_, obs);
+  std::cout << "noise-free: worst pose error " << pose.worst_position_m * 1000 << " mm, "
+            << pose.worst_angle_deg << " deg; landmarks " << points.landmarks << " mean error "
+            << points.landmark_mean_m * 1000 << " mm; vertices " << points.vertices
+            << " mean floor distance " << points.vertex_mean_m * 1000 << " mm\n";
+  EXPECT_LT(pose.worst_position_m, 0.001);
+  EXPECT_LT(pose.worst_angle_deg, 0.01);
+  EXPECT_EQ(points.impure_tracks, 0);
+  EXPECT_LT(points.landmark_mean_m, 0.001);
+  EXPECT_GT(points.landmarks, 3000u);
+}
+
+// Without bundle adjustment a landmark keeps the position of its first pair's triangulation;
+// with it, the landmarks seen by several pairs are refined over all their observations.
+TEST_F(MapBuilderTest, BundleAdjustmentLowersThePointError) {
+  // Points whose first triangulation is poor fail the registration gates and then stay
+  // single-pair landmarks that no adjustment refines, so the gain shrinks as the noise grows:
+  // 5% is required at 0.5 px, 40% at 0.25 px.
+  for (const auto& [noise_px, max_ratio] : {std::pair{0.5, 0.95}, std::pair{0.25, 0.6}}) {
+    SCOPED_TRACE(noise_px);
+    const std::vector<Observation> obs = ObserveAll(rig_, scene_, noise_px);
+    MapOptions off;
+    off.bundle_adjustment.enabled = false;
+    const MapRun with_ba = Feed(rig_, obs), without_ba = Feed(rig_, obs, off);
+    for (const MapRun* run : {&with_ba, &without_ba}) {
+      ASSERT_EQ(run->builder->num_segments(), 1);
+      ASSERT_EQ(run->builder->segment(0).pairs.size(), obs.size());
+    }
+    const PointErrors on = PointErrorsOf(with_ba.builder->segment(0), scene_, obs);
+    const PointErrors no = PointErrorsOf(without_ba.builder->segment(0), scene_, obs);
+    const PoseErrors pose_on = PoseErrorsOf(with_ba.builder->segment(0), scene_);
+    const PoseErrors pose_off = PoseErrorsOf(without_ba.builder->segment(0), scene_);
+    std::cout << noise_px << " px noise, BA on / off: landmark mean error "
+              << on.landmark_mean_m * 1000 << " / " << no.landmark_mean_m * 1000 << " mm ("
+              << on.landmarks << " / " << no.landmarks << " landmarks), vertex mean floor distance "
+              << on.vertex_mean_m * 1000 << " / " << no.vertex_mean_m * 1000
+              << " mm, worst pose error " << pose_on.worst_position_m * 1000 << " / "
+              << pose_off.worst_position_m * 1000 << " mm, " << pose_on.worst_angle_deg << " / "
+              << pose_off.worst_angle_deg << " deg\n";
+    EXPECT_EQ(on.impure_tracks, 0);
+    EXPECT_LT(on.landmark_mean_m, max_ratio * no.landmark_mean_m);
+    EXPECT_LT(on.vertex_mean_m, max_ratio * no.vertex_mean_m);
+    EXPECT_LT(pose_on.worst_position_m, 0.5 * pose_off.worst_position_m);
+    EXPECT_LT(pose_on.worst_position_m, 0.005);
+    EXPECT_LT(pose_on.worst_angle_deg, 0.1);
+  }
+}
+
+TEST_F(MapBuilderTest, SameInputsGiveBitIdenticalPoses) {
+  const std::vector<Observation> obs = ObserveAll(rig_, scene_, 0.5);
+  const MapRun a = Feed(rig_, obs), b = Feed(rig_, obs);
+  const MapSegment &sa = a.builder->segment(0), &sb = b.builder->segment(0);
+  ASSERT_EQ(sa.pairs.size(), sb.pairs.size());
+  for (size_t k = 0; k < sa.pairs.size(); ++k) {
+    EXPECT_EQ(std::memcmp(sa.pairs[k].world_from_left.matrix().data(),
+                          sb.pairs[k].world_from_left.matrix().data(), 16 * sizeof(double)),
+              0)
+        << "pair " << k;
+  }
+  ASSERT_EQ(sa.points.size(), sb.points.size());
+  for (size_t i = 0; i < sa.points.size(); ++i) {
+    ASSERT_EQ(sa.points[i].id, sb.points[i].id);
+    ASSERT_EQ(sa.points[i].point_in_world, sb.points[i].point_in_world);
+  }
+  const FusedMesh ma = sa.surface->Mesh(), mb = sb.surface->Mesh();
+  EXPECT_EQ(ma.vertices, mb.vertices);
+  EXPECT_EQ(ma.faces, mb.faces);
+}
+
+TEST_F(MapBuilderTest, UnrelatedPairIsLostAndStartsANewSegment) {
+  std::vector<Observation> obs;
+  for (int k = 0; k < 3; ++k) obs.push_back(Observe(rig_, scene_, k, 0.0));
+  obs.push_back(Observe(rig_, scene_, 3, 0.0, /*fresh_descriptors=*/true));
+  const MapRun run = Feed(rig_, obs);
+  ASSERT_EQ(run.results.size(), 4u);
+  EXPECT_EQ(run.results[2].status, RegistrationStatus::kRegistered);
+  EXPECT_EQ(run.results[3].status, RegistrationStatus::kLost);
+  EXPECT_EQ(run.results[3].segment, 1);
+  EXPECT_LT(run.results[3].landmark_matches, 20);
+  ASSERT_EQ(run.builder->num_segments(), 2);
+  // The first segment keeps its pairs and their poses.
+  const MapSegment& first = run.builder->segment(0);
+  ASSERT_EQ(first.pairs.size(), 3u);
+  EXPECT_LT(PoseErrorsOf(first, scene_).worst_position_m, 0.001);
+  EXPECT_GT(first.points.size(), 1000u);
+  // The lost pair is the origin of its own segment.
+  const MapSegment& second = run.builder->segment(1);
+  ASSERT_EQ(second.pairs.size(), 1u);
+  EXPECT_EQ(second.pairs[0].pair_index, 3);
+  EXPECT_TRUE(second.pairs[0].world_from_left.isApprox(Eigen::Isometry3d::Identity()));
+}
+
+TEST_F(MapBuilderTest, PairWithTooFewPointsIsNotInTheMap) {
+  std::vector<Observation> obs;
+  for (int k = 0; k < 3; ++k) obs.push_back(Observe(rig_, scene_, k, 0.0));
+  // Pair 1 keeps only 9 stereo points (min_points = 10); its keypoints stay.
+  PairObservation& few = obs[1].pair;
+  few.left_px.resize(9);
+  few.right_px.resize(9);
+  few.point_in_left.resize(9);
+  few.colors.resize(9);
+  few.point_keypoint.resize(9);
+  const MapRun run = Feed(rig_, obs);
+  EXPECT_EQ(run.results[0].status, RegistrationStatus::kOrigin);
+  EXPECT_EQ(run.results[1].status, RegistrationStatus::kNoPoints);
+  EXPECT_EQ(run.results[1].segment, -1);
+  // The next pair registers to the same segment.
+  EXPECT_EQ(run.results[2].status, RegistrationStatus::kRegistered);
+  ASSERT_EQ(run.builder->num_segments(), 1);
+  const MapSegment& segment = run.builder->segment(0);
+  ASSERT_EQ(segment.pairs.size(), 2u);
+  EXPECT_EQ(segment.pairs[1].pair_index, 2);
+  EXPECT_LT(PoseErrorsOf(segment, scene_).worst_position_m, 0.001);
+}
+
+TEST_F(MapBuilderTest, MismatchedArrayLengthsThrowInputError) {
+  const Observation origin = Observe(rig_, scene_, 0, 0.0);
+  const Observation next = Observe(rig_, scene_, 1, 0.0);
+  MapBuilder builder(rig_, {});
+  ASSERT_EQ(builder.AddPair(origin.pair).status, RegistrationStatus::kOrigin);
+  auto expect_throw = [&](const PairObservation& broken, const char* what) {
+    try {
+      builder.AddPair(broken);
+      ADD_FAILURE() << what << ": no exception";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("pair 1"), std::string::npos) << e.what();
+    }
+  };
+  PairObservation p = next.pair;
+  p.colors.pop_back();
+  expect_throw(p, "colors");
+  p = next.pair;
+  p.right_px.pop_back();
+  expect_throw(p, "right_px");
+  p = next.pair;
+  p.keypoint_response.pop_back();
+  expect_throw(p, "keypoint_response");
+  p = next.pair;
+  p.keypoint_in_left.pop_back();
+  expect_throw(p, "keypoint_in_left");
+  p = next.pair;
+  p.point_keypoint[0] = static_cast<int>(p.keypoints_px.size());
+  expect_throw(p, "point_keypoint out of range");
+  p = next.pair;
+  p.dense_in_left.emplace_back(0, 0, 2);
+  expect_throw(p, "dense_colors");
+  // The failed calls left the map as it was: the intact pair still registers.
+  EXPECT_EQ(builder.AddPair(next.pair).status, RegistrationStatus::kRegistered);
+}
+
+}  // namespace
+}  // namespace reefmesh
