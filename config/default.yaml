@@ -335,8 +335,9 @@ run:
 dense:
   # Compute dense points and fuse them into the map.
   enabled: true
-  # Matching resolution as a fraction of the recorded images, in (0, 1].
-  scale: 0.5
+  # Match at most this wide, pixels: wider pairs are scaled down to it (never up), so the cost and
+  # the point density per image do not depend on the camera's resolution.
+  max_width_px: 640
   # Nearest depth searched, metres (sets SGBM's largest disparity).
   min_depth_m: 0.7
   # Farthest depth searched, metres (sets SGBM's smallest disparity).
@@ -406,7 +407,8 @@ map:
     max_edge_cells: 6
   # Fusion weight of a landmark per pair that saw it.
   landmark_weight: 1
-  # Fusion weight of one dense (semi-global matching) point.
+  # Fusion weight of one dense (semi-global matching) point: a cell needs several agreeing dense
+  # samples (or a landmark) to become a vertex, which filters stray SGBM matches.
   dense_weight: 0.25
 
 # Reef metrics of the mesh per cell of the seafloor plane (metrics.csv).

@@ -13,7 +13,7 @@ Status DenseStereoOptions::Check() const {
   Status block = (block_size % 2 == 1) ? Status::Ok()
                                        : Status::Invalid("block_size = " + std::to_string(block_size) +
                                                          ": must be odd");
-  return FirstError({CheckRange("scale", scale, 0.05, 1.0), CheckPositive("min_depth_m", min_depth_m),
+  return FirstError({CheckRange("max_width_px", max_width_px, 32, 100000), CheckPositive("min_depth_m", min_depth_m),
                      max_depth_m > min_depth_m
                          ? Status::Ok()
                          : Status::Invalid("max_depth_m = " + FormatValue(max_depth_m) +
@@ -29,7 +29,8 @@ Status DenseStereoOptions::Check() const {
 DenseStereo::DenseStereo(const StereoRig& rig, const DenseStereoOptions& options)
     : options_(options), rig_(rig) {
   options_.Check().WithPrefix("dense.").ThrowIfInvalid();
-  const double s = options_.scale;
+  scale_ = std::min(1.0, static_cast<double>(options_.max_width_px) / rig.image_size().width);
+  const double s = scale_;
   size_ = cv::Size(static_cast<int>(std::lround(rig.image_size().width * s)),
                    static_cast<int>(std::lround(rig.image_size().height * s)));
   // Scaling the rectified projections scales the rectified image about pixel (0, 0); OpenCV's
@@ -89,6 +90,7 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
     for (int u = 0; u < disparity16.cols; u += stride) {
       if (row[u] <= min_disparity_ * 16) continue;  // invalid or at the search border
       const double d = row[u] / 16.0;
+      if (u - d < 0) continue;  // its partner would be left of the right image: a padding match
       const double z = focal_px_ * baseline_m_ / d;
       if (z < options_.min_depth_m || z > options_.max_depth_m) continue;
       const cv::Vec3d in_rect((u - cx_px_) * z / focal_px_, (v - cy_px_) * z / focal_px_, z);
@@ -121,15 +123,16 @@ std::vector<cv::Vec3f> DenseStereo::PointsAtLeftPixels(const cv::Mat& disparity1
   if (disparity16.empty() || left_px.empty()) return out;
   const std::vector<cv::Point2d> rect = rig_.LeftToRectified(ToPoint2d(left_px));
   for (size_t i = 0; i < rect.size(); ++i) {
-    const int u = static_cast<int>(std::lround(rect[i].x * options_.scale));
-    const int v = static_cast<int>(std::lround(rect[i].y * options_.scale));
+    const int u = static_cast<int>(std::lround(rect[i].x * scale_));
+    const int v = static_cast<int>(std::lround(rect[i].y * scale_));
     if (u < 0 || v < 0 || u >= disparity16.cols || v >= disparity16.rows) continue;
     const int16_t raw = disparity16.at<int16_t>(v, u);
     if (raw <= min_disparity_ * 16) continue;
+    if (u - raw / 16.0 < 0) continue;  // matched against the padding
     const double z = focal_px_ * baseline_m_ / (raw / 16.0);
     if (z < options_.min_depth_m || z > options_.max_depth_m) continue;
     // The keypoint's own rectified position, not the pixel centre, keeps its ray exact.
-    const double us = rect[i].x * options_.scale, vs = rect[i].y * options_.scale;
+    const double us = rect[i].x * scale_, vs = rect[i].y * scale_;
     const cv::Vec3d in_rect((us - cx_px_) * z / focal_px_, (vs - cy_px_) * z / focal_px_, z);
     out[i] = cv::Vec3f(left_from_rect_ * in_rect);
   }

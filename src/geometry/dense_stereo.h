@@ -16,8 +16,9 @@ namespace reefmesh {
 struct DenseStereoOptions {
   // Compute dense points and fuse them into the map.
   bool enabled = true;
-  // Matching resolution as a fraction of the recorded images, in (0, 1].
-  double scale = 0.5;
+  // Match at most this wide, pixels: wider pairs are scaled down to it (never up), so the cost and
+  // the point density per image do not depend on the camera's resolution.
+  int max_width_px = 640;
   // Nearest depth searched, metres (sets SGBM's largest disparity).
   double min_depth_m = 0.7;
   // Farthest depth searched, metres (sets SGBM's smallest disparity).
@@ -39,7 +40,7 @@ struct DenseStereoOptions {
   template <typename V>
   void Visit(V& v) {
     v("enabled", enabled);
-    v("scale", scale);
+    v("max_width_px", max_width_px);
     v("min_depth_m", min_depth_m);
     v("max_depth_m", max_depth_m);
     v("block_size", block_size);
@@ -75,6 +76,7 @@ class DenseStereo {
 
  private:
   DenseStereoOptions options_;
+  double scale_ = 1.0;  // matching resolution / recorded resolution
   cv::Matx33d left_from_rect_;
   double focal_px_ = 0, cx_px_ = 0, cy_px_ = 0, baseline_m_ = 0;  // at the matching resolution
   int min_disparity_ = 0, num_disparities_ = 16;

@@ -95,7 +95,8 @@ struct MapOptions {
   FusionOptions fusion;
   // Fusion weight of a landmark per pair that saw it.
   double landmark_weight = 1.0;
-  // Fusion weight of one dense (semi-global matching) point.
+  // Fusion weight of one dense (semi-global matching) point: a cell needs several agreeing dense
+  // samples (or a landmark) to become a vertex, which filters stray SGBM matches.
   double dense_weight = 0.25;
 
   Status Check() const;
