@@ -16,6 +16,7 @@
 #include "io/calibration.h"
 #include "io/image_io.h"
 #include "io/mat_import.h"
+#include "io/video_reader.h"
 #include "reefmesh/version.h"
 #include "util/atomic_file.h"
 #include "util/check.h"
@@ -193,7 +194,22 @@ bool SkipFrames(cv::VideoCapture& cap, int count) {
 CollectedViews CollectFromVideos(const std::string& left_path, const std::string& right_path,
                                  const CalibrateOptions& options) {
   cv::VideoCapture cap[2] = {OpenVideo(left_path, "--left"), OpenVideo(right_path, "--right")};
-  const int offset = options.video.offset_frames;
+  int offset = options.video.offset_frames;
+  if (options.video.audio_sync) {
+    const int rate = options.video.sync.audio_sample_rate;
+    const std::vector<float> left_audio = ReadAudioMono({left_path}, rate);
+    const std::vector<float> right_audio = ReadAudioMono({right_path}, rate);
+    if (!left_audio.empty() && !right_audio.empty()) {
+      const double fps = cap[0].get(cv::CAP_PROP_FPS);
+      const SyncResult sync =
+          EstimateAudioSync(left_audio, right_audio, rate, fps, options.video.sync);
+      offset = sync.offset_frames;
+      spdlog::info("audio sync: right camera offset {} frames (confidence {:.2f}){}{}", offset,
+                   sync.confidence, sync.note.empty() ? "" : ": ", sync.note);
+    } else {
+      spdlog::info("no audio in both videos: offset {} frames (set it with --offset)", offset);
+    }
+  }
   // Right frame j shows the instant of left frame j + offset (src/sync's convention): drop the
   // frames that have no partner.
   if (!SkipFrames(cap[offset >= 0 ? 0 : 1], std::abs(offset))) {
@@ -310,6 +326,7 @@ void WriteReport(const std::string& dir, const CalibrationReport& report,
 
 Status CalibrateVideoOptions::Check() const {
   if (Status s = CheckAtLeast("frame_step", frame_step, 1); !s.ok()) return s;
+  if (Status s = sync.Check().WithPrefix("sync."); !s.ok()) return s;
   return selection.Check().WithPrefix("selection.");
 }
 

@@ -14,6 +14,7 @@
 #include "calib/stereo_calibrate.h"
 #include "calib/view_selection.h"
 #include "geometry/stereo_rig.h"
+#include "sync/sync.h"
 #include "util/status.h"
 
 namespace reefmesh {
@@ -22,6 +23,12 @@ struct CalibrateVideoOptions {
   // Camera offset in frames: right frame j shows the instant of left frame j + offset_frames
   // (right frame j = left frame j + N, the convention of src/sync and `reefmesh run --offset`).
   int offset_frames = 0;
+  // Find offset_frames from the two videos' audio (GCC-PHAT, as `reefmesh run` does) when both
+  // have audio; --offset turns this off. A calibration does not exist yet, so there is no visual
+  // fallback: videos without audio keep offset_frames.
+  bool audio_sync = true;
+  // Audio synchronisation settings (the `sync` section of `reefmesh run`; method is not used).
+  SyncOptions sync;
   // Look for the board in every frame_step-th stereo frame (detection is the slow part).
   int frame_step = 5;
   // How the views are picked among the frames where the board was found.
@@ -31,6 +38,8 @@ struct CalibrateVideoOptions {
   template <typename V>
   void Visit(V& v) {
     v("offset_frames", offset_frames);
+    v("audio_sync", audio_sync);
+    v("sync", sync);
     v("frame_step", frame_step);
     v("selection", selection);
   }

@@ -103,6 +103,7 @@ Command RegisterCalibrateCommand(CLI::App& app) {
             ParseBoard(f->board, sets);
             AddFlagOverride(cmd, "--square", "board.square_m", f->square, sets);
             AddFlagOverride(cmd, "--offset", "video.offset_frames", f->offset, sets);
+            if (cmd->count("--offset") > 0) sets.push_back("video.audio_sync=false");
             AddFlagOverride(cmd, "--max-views", "video.selection.max_views", f->max_views, sets);
             AddFlagOverride(cmd, "--distortion", "solver.distortion", f->distortion, sets);
             AddFlagOverride(cmd, "--intrinsics", "solver.intrinsics", f->intrinsics, sets);

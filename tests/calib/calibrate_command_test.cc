@@ -13,6 +13,7 @@
 
 #include "calib_test_util.h"
 #include "io/calibration.h"
+#include "io/video_writer.h"
 
 namespace reefmesh {
 namespace {
@@ -174,6 +175,66 @@ void WriteVideos(const fs::path& dir, int lead) {
     writer[0] << cv::imread(kChessboardDir + "/left" + id + ".jpg");
     writer[1] << cv::imread(kChessboardDir + "/right" + id + ".jpg");
   }
+}
+
+// The same pairs as H.264 videos with audio: clicks heard by both cameras, the right track
+// delayed by `lead` frames as the right video is.
+void WriteVideosWithAudio(const fs::path& dir, int lead) {
+  constexpr int kFps = 10, kRate = 48000;
+  VideoWriterOptions o;
+  o.width = 640;
+  o.height = 480;
+  o.fps = kFps;
+  o.gop_frames = 5;
+  o.x264_preset = "ultrafast";
+  o.crf = 12;  // sharp enough that every board is found after encoding
+  o.audio_sample_rate_hz = kRate;
+  const int frames = static_cast<int>(kChessboardIds.size()) + lead;
+  std::vector<float> sound(static_cast<size_t>(frames) * kRate / kFps + kRate, 0.f);
+  cv::RNG rng(7);
+  for (int c = 0; c < 6; ++c) {  // decaying clicks at irregular times
+    const size_t at = static_cast<size_t>(rng.uniform(0.1, 1.2) * kRate);
+    for (int k = 0; k < 600; ++k)
+      sound[at + k] += static_cast<float>(0.8 * std::exp(-k / 120.0) * rng.gaussian(1.0));
+  }
+  for (size_t i = 0; i < sound.size(); ++i) sound[i] += static_cast<float>(rng.gaussian(0.01));
+  const size_t delay = static_cast<size_t>(lead) * kRate / kFps;
+  std::vector<float> right(delay, 0.f);
+  right.insert(right.end(), sound.begin(), sound.end() - delay);
+  VideoWriter left_writer((dir / "left.mp4").string(), o),
+      right_writer((dir / "right.mp4").string(), o);
+  for (int i = 0; i < lead; ++i)
+    right_writer.WriteFrame(cv::Mat(480, 640, CV_8UC3, cv::Scalar::all(80)));
+  for (const std::string& id : kChessboardIds) {
+    left_writer.WriteFrame(cv::imread(kChessboardDir + "/left" + id + ".jpg"));
+    right_writer.WriteFrame(cv::imread(kChessboardDir + "/right" + id + ".jpg"));
+  }
+  left_writer.WriteAudio(sound);
+  right_writer.WriteAudio(right);
+  left_writer.Close();
+  right_writer.Close();
+}
+
+TEST(CalibrateCommandTest, AudioFindsTheOffsetOfCalibrationVideos) {
+  const fs::path dir = FreshDir("video_audio");
+  constexpr int kLead = 3;
+  WriteVideosWithAudio(dir, kLead);
+  CalibrateCommandArgs args{(dir / "left.mp4").string(), (dir / "right.mp4").string(),
+                            (dir / "calib.yaml").string(), ""};
+  CalibrateOptions options = SampleOptions();
+  options.video.frame_step = 1;
+  options.video.selection.max_views = 10;
+  options.video.sync.window_s = 1.0;         // the videos are 1.6 s long...
+  options.video.sync.max_offset_frames = 5;  // ...too short to search +-60 frames at 10 fps
+  const CalibrateSummary s = RunCalibrateCommand(args, options);
+  EXPECT_EQ(s.board_found, 13);  // every left board paired with its own right board
+  const StereoCalibration c = ReadStereoCalibration(args.out_path);
+  EXPECT_LT(c.rms_px, 0.6);
+  EXPECT_NEAR(c.baseline_m(), 0.0836, 0.02 * 0.0836);
+  // The same videos with audio sync off and no offset pair the wrong instants.
+  options.video.audio_sync = false;
+  const CalibrateSummary wrong = RunCalibrateCommand(args, options);
+  EXPECT_GT(wrong.result.calibration.rms_px, 3 * c.rms_px);
 }
 
 TEST(CalibrateCommandTest, VideosWithAnOffsetAreCalibrated) {
