@@ -46,6 +46,13 @@ TEST(CalibrateCliTest, CalibratesTheSampleSet) {
       Reefmesh("calibrate" + kSamplePair + " --board 9x6 --square 0.025 --out " + out);
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_NEAR(ReadStereoCalibration(out).baseline_m(), 0.0836, 0.02 * 0.0836);
+  // The written file drives `pair` as it is, with no conversion.
+  const fs::path pair_dir = dir / "pair";
+  const CommandResult p =
+      Reefmesh("pair --left " + kData + "/chessboard/left01.jpg --right " + kData +
+               "/chessboard/right01.jpg --calib " + out + " --out " + pair_dir.string());
+  ASSERT_EQ(p.code, 0) << p.output;
+  EXPECT_TRUE(fs::exists(pair_dir / "points.ply"));
 }
 
 TEST(CalibrateCliTest, ImportsMatlab) {
