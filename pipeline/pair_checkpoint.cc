@@ -19,13 +19,16 @@ void Put(std::ofstream& out, const T& value) {
 template <typename T>
 void PutVector(std::ofstream& out, const std::vector<T>& values) {
   Put<uint64_t>(out, values.size());
-  out.write(reinterpret_cast<const char*>(values.data()), static_cast<std::streamsize>(values.size() * sizeof(T)));
+  out.write(reinterpret_cast<const char*>(values.data()),
+            static_cast<std::streamsize>(values.size() * sizeof(T)));
 }
 
 class Reader {
  public:
-  Reader(const std::string& path) : path_(path), in_(path, std::ios::binary) {
+  Reader(const std::string& path) : path_(path), in_(path, std::ios::binary | std::ios::ate) {
     if (!in_) throw InputError("cannot open pair checkpoint " + path);
+    size_ = static_cast<uint64_t>(in_.tellg());
+    in_.seekg(0);
   }
   template <typename T>
   T Get() {
@@ -36,7 +39,8 @@ class Reader {
   template <typename T>
   std::vector<T> GetVector() {
     const uint64_t n = Get<uint64_t>();
-    if (n > (1ull << 32)) Fail();
+    // A corrupt count must not allocate more than the file could hold.
+    if (n > Remaining() / sizeof(T)) Fail();
     std::vector<T> values(n);
     Read(values.data(), n * sizeof(T));
     return values;
@@ -45,11 +49,15 @@ class Reader {
     in_.read(static_cast<char*>(data), static_cast<std::streamsize>(bytes));
     if (!in_) Fail();
   }
-  [[noreturn]] void Fail() const { throw InputError("pair checkpoint " + path_ + " is truncated or corrupt"); }
+  uint64_t Remaining() { return size_ - static_cast<uint64_t>(in_.tellg()); }
+  [[noreturn]] void Fail() const {
+    throw InputError("pair checkpoint " + path_ + " is truncated or corrupt");
+  }
 
  private:
   std::string path_;
   std::ifstream in_;
+  uint64_t size_ = 0;  // file size, bytes
 };
 
 }  // namespace
@@ -86,11 +94,13 @@ void WritePairCheckpoint(const std::string& path, const PairObservation& pair) {
     Put<int32_t>(out, d.rows);
     Put<int32_t>(out, d.cols);
     Put<int32_t>(out, stored_type);
-    out.write(reinterpret_cast<const char*>(d.data), static_cast<std::streamsize>(d.total() * d.elemSize()));
+    out.write(reinterpret_cast<const char*>(d.data),
+              static_cast<std::streamsize>(d.total() * d.elemSize()));
     PutVector(out, pair.dense_in_left);
     PutVector(out, pair.dense_colors);
     out.flush();
-    if (!out) throw ProcessingError("cannot write pair checkpoint " + path + ": " + std::strerror(errno));
+    if (!out)
+      throw ProcessingError("cannot write pair checkpoint " + path + ": " + std::strerror(errno));
   });
 }
 
@@ -113,10 +123,14 @@ PairObservation ReadPairCheckpoint(const std::string& path) {
   p.keypoint_colors = in.GetVector<cv::Vec3b>();
   p.keypoint_in_left = in.GetVector<cv::Vec3f>();
   const int rows = in.Get<int32_t>(), cols = in.Get<int32_t>(), stored_type = in.Get<int32_t>();
-  if (rows < 0 || cols < 0 || rows > (1 << 24) || cols > 4096) in.Fail();
+  if (rows < 0 || cols < 0) in.Fail();
   const bool bytes_for_floats = stored_type == -CV_32F - 1;
   if (rows > 0) {
-    cv::Mat d(rows, cols, bytes_for_floats ? CV_8U : stored_type);
+    const int type = bytes_for_floats ? CV_8U : stored_type;
+    if (type < 0 || type != CV_MAT_TYPE(type) ||
+        static_cast<uint64_t>(rows) * cols * CV_ELEM_SIZE(type) > in.Remaining())
+      in.Fail();
+    cv::Mat d(rows, cols, type);
     in.Read(d.data, d.total() * d.elemSize());
     if (bytes_for_floats) d.convertTo(d, CV_32F);
     p.keypoint_descriptors = d;
@@ -124,9 +138,12 @@ PairObservation ReadPairCheckpoint(const std::string& path) {
   p.dense_in_left = in.GetVector<cv::Vec3f>();
   p.dense_colors = in.GetVector<cv::Vec3b>();
   if (p.left_px.size() != p.point_in_left.size() || p.right_px.size() != p.point_in_left.size() ||
-      p.colors.size() != p.point_in_left.size() || p.dense_colors.size() != p.dense_in_left.size() ||
-      p.point_keypoint.size() != p.point_in_left.size() || static_cast<size_t>(rows) != p.keypoints_px.size() ||
-      p.keypoint_response.size() != p.keypoints_px.size() || p.keypoint_colors.size() != p.keypoints_px.size() ||
+      p.colors.size() != p.point_in_left.size() ||
+      p.dense_colors.size() != p.dense_in_left.size() ||
+      p.point_keypoint.size() != p.point_in_left.size() ||
+      static_cast<size_t>(rows) != p.keypoints_px.size() ||
+      p.keypoint_response.size() != p.keypoints_px.size() ||
+      p.keypoint_colors.size() != p.keypoints_px.size() ||
       (!p.keypoint_in_left.empty() && p.keypoint_in_left.size() != p.keypoints_px.size())) {
     in.Fail();
   }
