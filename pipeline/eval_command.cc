@@ -10,6 +10,7 @@
 
 #include "io/calibration.h"
 #include "io/dive_gt.h"
+#include "io/image_io.h"
 #include "io/ply.h"
 #include "reefmesh/version.h"
 #include "util/atomic_file.h"
@@ -148,6 +149,25 @@ std::string EvalSummary(const EvalReport& r, const EvalCommandArgs& args,
   return s;
 }
 
+namespace {
+
+// The completeness cells as an image, north (+y) up: black unseen, red a hole (seen, no vertex
+// within the coverage radius), green covered.
+cv::Mat CoverageImage(const CompletenessStats& c) {
+  cv::Mat image(std::max(c.grid_ny, 1), std::max(c.grid_nx, 1), CV_8UC3, cv::Scalar::all(0));
+  for (int j = 0; j < c.grid_ny; ++j) {
+    for (int i = 0; i < c.grid_nx; ++i) {
+      const CellCoverage state = c.cell_state[static_cast<size_t>(j) * c.grid_nx + i];
+      cv::Vec3b& px = image.at<cv::Vec3b>(c.grid_ny - 1 - j, i);
+      if (state == CellCoverage::kMissed) px = cv::Vec3b(0, 0, 230);
+      if (state == CellCoverage::kCovered) px = cv::Vec3b(0, 190, 0);
+    }
+  }
+  return image;
+}
+
+}  // namespace
+
 EvalReport RunEvalCommand(const EvalCommandArgs& args, const EvalConfig& config) {
   std::error_code ec;
   if (!fs::is_directory(args.gt_dir, ec)) {
@@ -169,6 +189,8 @@ EvalReport RunEvalCommand(const EvalCommandArgs& args, const EvalConfig& config)
   if (report.icp && !report.icp->converged) {
     spdlog::warn("icp did not converge in {} iterations", report.icp->iterations);
   }
+  if (!args.coverage_path.empty())
+    WriteImage(args.coverage_path, CoverageImage(report.completeness));
   WriteTextAtomically(args.out_path,
                       EvalReportToJson(report, args, config).dump(kJsonIndent) + "\n");
   std::cout << EvalSummary(report, args, config) << std::flush;

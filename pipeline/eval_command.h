@@ -15,6 +15,7 @@ struct EvalCommandArgs {
   std::string mesh_path;        // reconstruction PLY (vertices scored)
   std::string trajectory_path;  // optional trajectory ("" for none)
   std::string out_path;         // eval.json, written atomically
+  std::string coverage_path;    // optional PNG of the completeness cells ("" for none)
 };
 
 // Configuration of the command: its options under the key `eval` (--set eval.icp.model=...).

@@ -40,7 +40,7 @@ add_dependencies(pair_cli_test reefmesh)
 # reefmesh eval (eval owner).
 reefmesh_test(dive_gt_test SOURCES io/dive_gt_test.cc DEPS reefmesh_io)
 reefmesh_test(eval_test SOURCES eval/height_surface_test.cc eval/completeness_test.cc eval/trajectory_error_test.cc eval/eval_test.cc DEPS reefmesh_pipeline reefmesh_eval)
-reefmesh_test(eval_cli_test SOURCES eval/eval_cli_test.cc DEPS reefmesh_eval nlohmann_json::nlohmann_json)
+reefmesh_test(eval_cli_test SOURCES eval/eval_cli_test.cc DEPS reefmesh_eval nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(eval_cli_test reefmesh)
 
 # Pair selection (select owner).

@@ -34,6 +34,9 @@ Command RegisterEvalCommand(CLI::App& app) {
                   "none (default: the first pose's true pose, no fitting) | icp (then ICP of the "
                   "vertices onto the true surface)");
   cmd->add_option("--out", f->args.out_path, "eval.json to write")->required();
+  cmd->add_option("--coverage", f->args.coverage_path,
+                  "Also write this PNG of the completeness cells (one pixel per cell, +y up): "
+                  "green covered, red seen but not covered (holes), black not seen");
   f->config.Add(cmd);
 
   return {cmd, [cmd, f] {

@@ -76,6 +76,9 @@ CompletenessStats ScoreCompleteness(const std::vector<Eigen::Vector3d>& vertices
   const int nx = static_cast<int>(std::floor((surface.max_x() - surface.min_x()) / cell));
   const int ny = static_cast<int>(std::floor((surface.max_y() - surface.min_y()) / cell));
   stats.total_cells = std::max(nx, 0) * std::max(ny, 0);
+  stats.grid_nx = std::max(nx, 0);
+  stats.grid_ny = std::max(ny, 0);
+  stats.cell_state.assign(stats.total_cells, CellCoverage::kUnseen);
   const size_t n_frames = left_from_world.size();
   size_t last_seeing_frame = 0;
   for (int j = 0; j < ny; ++j) {
@@ -96,7 +99,10 @@ CompletenessStats ScoreCompleteness(const std::vector<Eigen::Vector3d>& vertices
       }
       if (!seen) continue;
       ++stats.seen_cells;
-      if (hash.AnyWithin(centre)) ++stats.covered_cells;
+      const bool covered = hash.AnyWithin(centre);
+      if (covered) ++stats.covered_cells;
+      stats.cell_state[static_cast<size_t>(j) * nx + i] =
+          covered ? CellCoverage::kCovered : CellCoverage::kMissed;
     }
   }
   const double cell_area = cell * cell;

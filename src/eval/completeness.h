@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cstdint>
 #include <vector>
 
 #include "eval/camera_model.h"
@@ -44,6 +45,13 @@ struct CompletenessOptions {
   }
 };
 
+// State of one footprint cell in CompletenessStats::cell_state.
+enum class CellCoverage : uint8_t {
+  kUnseen = 0,   // no given frame sees it
+  kMissed = 1,   // seen, no vertex near it: a hole
+  kCovered = 2,  // seen and covered
+};
+
 struct CompletenessStats {
   int total_cells = 0;    // cells in the footprint
   int seen_cells = 0;     // seen by the left camera in the frames used
@@ -52,6 +60,9 @@ struct CompletenessStats {
   double seen_area_m2 = 0;
   double covered_area_m2 = 0;
   int frames_used = 0;
+  // Per cell, row j (y = min_y + (j + 0.5) cell) major: where the holes are.
+  int grid_nx = 0, grid_ny = 0;
+  std::vector<CellCoverage> cell_state;
 };
 
 // `world_from_left` holds the true left camera poses of the frames to use; every pose given is

@@ -70,6 +70,35 @@ TEST(CompletenessTest, CoverageNeedsAVertexWithinTheRadius) {
   EXPECT_EQ(none.covered_cells, 0);
 }
 
+TEST(CompletenessTest, TheCellMapShowsWhereTheHolesAre) {
+  const RidgeScene s;
+  const LeftCameraModel camera(s.calib);
+  CompletenessOptions options;
+  options.occlusion_test = false;
+  const CompletenessStats one =
+      ScoreCompleteness({Eigen::Vector3d(-0.5, 0, 0.04)}, s.surface, camera, s.poses, options);
+  ASSERT_EQ(one.cell_state.size(), static_cast<size_t>(one.grid_nx) * one.grid_ny);
+  int covered = 0, missed = 0;
+  for (int j = 0; j < one.grid_ny; ++j) {
+    for (int i = 0; i < one.grid_nx; ++i) {
+      const CellCoverage c = one.cell_state[static_cast<size_t>(j) * one.grid_nx + i];
+      if (c == CellCoverage::kCovered) {
+        ++covered;
+        // The covered centres are the four around (-0.5, 0): x = -1 + (i + 0.5) 0.02.
+        EXPECT_NEAR(-1 + (i + 0.5) * 0.02, -0.5, 0.011);
+        EXPECT_NEAR(-0.5 + (j + 0.5) * 0.02, 0.0, 0.011);
+      }
+      if (c == CellCoverage::kMissed) ++missed;
+      // The camera sees x up to 0.5 only.
+      if (-1 + (i + 0.5) * 0.02 > 0.52) {
+        EXPECT_EQ(c, CellCoverage::kUnseen);
+      }
+    }
+  }
+  EXPECT_EQ(covered, one.covered_cells);
+  EXPECT_EQ(missed, one.seen_cells - one.covered_cells);
+}
+
 TEST(CompletenessTest, NothingBehindTheCameraIsSeen) {
   RidgeScene s;
   s.poses[0].linear() = Eigen::Matrix3d::Identity();  // looking up

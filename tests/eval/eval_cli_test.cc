@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 
 #include "synthetic_dive.h"
@@ -44,6 +45,19 @@ TEST(EvalCliTest, ScoresAndWritesJson) {
   EXPECT_EQ(j["align"], "none");
   EXPECT_EQ(j["options"]["icp"]["max_iterations"], 5);
   EXPECT_NEAR(j["accuracy"]["median_mm"].get<double>(), 2.0, 0.2);
+
+  // The coverage map: one pixel per completeness cell, green where covered.
+  const std::string coverage = (dive.dir / "coverage.png").string();
+  r = Reefmesh(base + " --coverage " + coverage);
+  ASSERT_EQ(r.code, 0) << r.output;
+  const cv::Mat map = cv::imread(coverage, cv::IMREAD_COLOR);
+  ASSERT_FALSE(map.empty());
+  j = nlohmann::json::parse(std::ifstream(out));
+  int green = 0;
+  for (int y = 0; y < map.rows; ++y)
+    for (int x = 0; x < map.cols; ++x) green += map.at<cv::Vec3b>(y, x) == cv::Vec3b(0, 190, 0);
+  EXPECT_EQ(map.total(), j["completeness"]["total_cells"].get<size_t>());
+  EXPECT_EQ(green, j["completeness"]["covered_cells"].get<int>());
 
   // ICP moves the 2 mm offset away.
   r = Reefmesh(base + " --align icp");
