@@ -30,3 +30,8 @@ target_sources(reefmesh PRIVATE cli/synth_cli.cc)
 target_sources(reefmesh_pipeline PRIVATE study_command.cc study_report.cc)
 target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_study TBB::tbb)
 target_sources(reefmesh PRIVATE cli/study_cli.cc)
+
+# reefmesh batch scan|run|summary (issue 9).
+target_sources(reefmesh_pipeline PRIVATE batch_command.cc)
+target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_batch reefmesh_calib)
+target_sources(reefmesh PRIVATE cli/batch_cli.cc)

@@ -76,3 +76,11 @@ add_dependencies(run_cli_test reefmesh reefmesh_fault_shim)
 
 # reefmesh study (study owner).
 reefmesh_test(study_test SOURCES pipeline/study_command_test.cc study/depth_truth_test.cc DEPS reefmesh_pipeline opencv_imgcodecs)
+
+# reefmesh batch (issue 9): card scan and manifest; the command's pieces; the executable on three
+# tiny dives (kill -9 of the batch's process group and resume via the fault shim's slow renames).
+reefmesh_test(batch_test SOURCES batch/card_scan_test.cc batch/manifest_test.cc DEPS reefmesh_batch)
+reefmesh_test(batch_command_test SOURCES pipeline/batch_command_test.cc DEPS reefmesh_pipeline opencv_imgcodecs)
+reefmesh_test(batch_cli_test SOURCES cli/batch_cli_test.cc DEPS reefmesh_batch nlohmann_json::nlohmann_json)
+target_compile_definitions(batch_cli_test PRIVATE REEFMESH_FAULT_SHIM="$<TARGET_FILE:reefmesh_fault_shim>")
+add_dependencies(batch_cli_test reefmesh reefmesh_fault_shim)

@@ -43,5 +43,6 @@ Command RegisterRunCommand(CLI::App& app);
 Command RegisterExtractCommand(CLI::App& app);
 Command RegisterCalibrateCommand(CLI::App& app);
 Command RegisterStudyCommand(CLI::App& app);
+Command RegisterBatchCommand(CLI::App& app);
 
 }  // namespace reefmesh

@@ -41,6 +41,7 @@ int Main(int argc, char** argv) {
   commands.push_back(RegisterConfigCommand(app));
   commands.push_back(RegisterCalibrateCommand(app));
   commands.push_back(RegisterStudyCommand(app));
+  commands.push_back(RegisterBatchCommand(app));
 
   try {
     app.parse(argc, argv);
