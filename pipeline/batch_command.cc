@@ -110,7 +110,10 @@ bool LockHeldElsewhere(const fs::path& dive_out) {
 
 std::string Join(const std::vector<std::string>& items, const std::string& sep) {
   std::string s;
-  for (const std::string& i : items) s += (s.empty() ? "" : sep) + i;
+  for (const std::string& i : items) {
+    if (!s.empty()) s += sep;
+    s += i;
+  }
   return s;
 }
 
@@ -156,6 +159,20 @@ uintmax_t FileSize(const fs::path& p) {
   std::error_code ec;
   const uintmax_t n = fs::file_size(p, ec);
   return ec ? 0 : n;
+}
+
+// This executable's path; /proc/self/exe itself when the file was replaced (a rebuild during a
+// batch) so that the dives still run the same program.
+std::string ThisExecutable() {
+  std::error_code ec;
+  const std::string path = fs::read_symlink("/proc/self/exe", ec).string();
+  const std::string deleted = " (deleted)";
+  if (ec || path.empty() ||
+      (path.size() > deleted.size() &&
+       path.compare(path.size() - deleted.size(), deleted.size(), deleted) == 0)) {
+    return "/proc/self/exe";
+  }
+  return path;
 }
 
 // --- Signals: forwarded to the running children; no new dive starts after one arrived. ---
@@ -625,13 +642,16 @@ std::vector<DiveSummaryRow> CollectBatchSummary(const Manifest& manifest, const 
 
 std::string BatchSummaryCsv(const std::vector<DiveSummaryRow>& rows) {
   std::string csv;
-  for (const SummaryColumn& c : kSummaryColumns)
-    csv += (csv.empty() ? "" : ",") + std::string(c.header);
+  for (const SummaryColumn& c : kSummaryColumns) {
+    if (!csv.empty()) csv += ',';
+    csv += c.header;
+  }
   csv += "\n";
   for (const DiveSummaryRow& r : rows) {
     std::string line;
     for (size_t i = 0; i < std::size(kSummaryColumns); ++i) {
-      line += (i ? "," : "") + CsvCell(kSummaryColumns[i].value(r));
+      if (i > 0) line += ',';
+      line += CsvCell(kSummaryColumns[i].value(r));
     }
     csv += line + "\n";
   }
@@ -724,8 +744,7 @@ BatchResult RunBatch(const BatchRunArgs& args) {
     }
   }
   BatchDiveSettings settings;
-  settings.executable =
-      args.executable.empty() ? fs::read_symlink("/proc/self/exe").string() : args.executable;
+  settings.executable = args.executable.empty() ? ThisExecutable() : args.executable;
   const int cores = std::max(1u, std::thread::hardware_concurrency());
   settings.threads = args.threads > 0 ? args.threads : std::max(1, cores / args.jobs);
   settings.config_path = args.config_path.empty() ? "" : fs::absolute(args.config_path).string();
@@ -794,6 +813,25 @@ BatchResult RunBatch(const BatchRunArgs& args) {
     return true;
   };
 
+  // After a complete run: eval for a dive with ground truth, else done.
+  auto after_run = [&](int slot, int status) {
+    DiveJob& job = slots[slot];
+    const std::vector<std::string> eval = DiveEvalCommand(*job.dive, job.dive_out, settings);
+    if (eval.empty()) {
+      finish(job, "done", "", status);
+      return;
+    }
+    job.in_eval = true;
+    job.record["stage"] = "eval";
+    WriteRecord(job);
+    if (!spawn(slot, eval)) {
+      finish(job, "interrupted", "run complete, eval not started", -1);
+      return;
+    }
+    ++running;
+    spdlog::info("{}: run complete, scoring: {}", job.dive->name, CommandText(eval));
+  };
+
   auto start_next = [&](int slot) {
     const DiveEntry* dive = queue.front();
     queue.pop_front();
@@ -845,6 +883,13 @@ BatchResult RunBatch(const BatchRunArgs& args) {
     }
     job.record["stage"] = "run";
     WriteRecord(job);
+    // This entry's run finished before (the batch stopped before eval or before recording it):
+    // no need to decode the dive again.
+    if (!s.stale && s.record.is_object() && RunComplete(job.dive_out)) {
+      spdlog::info("{}: run already complete ({})", dive->name, s.reason);
+      after_run(slot, -1);
+      return;
+    }
     WriteChapterListFiles(*dive, job.dive_out);
     const std::string how = s.state == DiveState::kFailed
                                 ? "retrying a failed dive (--retry-failed)"
@@ -885,19 +930,8 @@ BatchResult RunBatch(const BatchRunArgs& args) {
                "reefmesh run exited 0 but run.json is not complete", status);
         return;
       }
-      const std::vector<std::string> eval = DiveEvalCommand(*job.dive, job.dive_out, settings);
-      if (!eval.empty()) {
-        job.in_eval = true;
-        job.record["stage"] = "eval";
-        WriteRecord(job);
-        if (!spawn(slot, eval)) {
-          finish(job, "interrupted", "run complete, eval not started", -1);
-          return;
-        }
-        ++running;
-        spdlog::info("{}: run complete, scoring: {}", job.dive->name, CommandText(eval));
-        return;
-      }
+      after_run(slot, status);
+      return;
     }
     finish(job, "done", "", status);
   };

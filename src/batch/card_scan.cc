@@ -301,12 +301,16 @@ class Scanner {
 
   // The name parts of a dive in `folder`: the folder below the root, then `extra`.
   std::string DiveName(const fs::path& folder, const std::string& extra) const {
-    std::string name;
+    std::vector<std::string> parts;
     for (const fs::path& part : folder.lexically_relative(root_)) {
-      if (part == "." || part.empty()) continue;
-      name += (name.empty() ? "" : "_") + part.string();
+      if (part != "." && !part.empty()) parts.push_back(part.string());
     }
-    if (!extra.empty()) name += (name.empty() ? "" : "_") + extra;
+    if (!extra.empty()) parts.push_back(extra);
+    std::string name;
+    for (const std::string& part : parts) {
+      if (!name.empty()) name.push_back('_');
+      name.append(part);
+    }
     if (name.empty()) name = root_.filename().string();
     return SanitizeDiveName(name);
   }
@@ -315,7 +319,10 @@ class Scanner {
     d.calib = FindCalibration(folder, root_);
     if (d.calib.empty()) {
       std::string names;
-      for (const std::string& n : CalibrationFileNames()) names += (names.empty() ? "" : ", ") + n;
+      for (const std::string& n : CalibrationFileNames()) {
+        if (!names.empty()) names += ", ";
+        names += n;
+      }
       d.warnings.push_back("no calibration (" + names + ") in " + Rel(folder) +
                            " or a parent folder up to the scan root: add calib: before batch run");
     }

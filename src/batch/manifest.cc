@@ -25,7 +25,10 @@ const char* const kUnmatchedKeys[] = {"path", "reason"};
 template <size_t N>
 std::string KeyList(const char* const (&keys)[N]) {
   std::string s;
-  for (const char* k : keys) s += (s.empty() ? "" : ", ") + std::string(k);
+  for (const char* k : keys) {
+    if (!s.empty()) s += ", ";
+    s += k;
+  }
   return s;
 }
 
@@ -160,8 +163,8 @@ std::string RelativePathText(const fs::path& path, const fs::path& base_dir) {
 std::string ManifestToYaml(const Manifest& m, const fs::path& base_dir) {
   YAML::Emitter out;
   out << YAML::Comment(
-      "reefmesh batch manifest (docs/batch.md): one entry per dive; edit freely. Paths are "
-      "relative to this file's folder.");
+      "reefmesh batch manifest (docs/batch.md): one entry per dive; edit freely.\n"
+      "Paths are relative to this file's folder.");
   out << YAML::BeginMap;
   out << YAML::Key << "version" << YAML::Value << kManifestVersion;
   out << YAML::Key << "dives" << YAML::Value << YAML::BeginSeq;
@@ -227,6 +230,7 @@ std::string DiveFingerprint(const DiveEntry& dive, const fs::path& base_dir) {
 
 void WriteManifest(const Manifest& manifest, const fs::path& path) {
   const fs::path base = fs::absolute(path).parent_path();
+  fs::create_directories(base);
   WriteTextAtomically(path.string(), ManifestToYaml(manifest, base));
 }
 

@@ -346,6 +346,17 @@ TEST_F(BatchCliTest, KilledBatchThenRerunGivesTheSameOutputs) {
   const auto rows = ReadSummary(out / "summary.csv");
   EXPECT_EQ(rows.at("site1_dive1").at("status"), "done");
   EXPECT_EQ(rows.at("site1_dive2").at("status"), "pending");
+
+  // Stopped after the run but before its eval: a rerun scores it without running it again.
+  fs::remove(dir / "eval.json");
+  const std::string run_json = Slurp(dir / "run.json");
+  const testing::CommandResult again = RunReefmesh(args);
+  EXPECT_EQ(again.code, 0) << again.output;
+  EXPECT_NE(again.output.find("site1_dive1: run already complete"), std::string::npos)
+      << again.output;
+  EXPECT_NE(again.output.find("0 started"), std::string::npos) << again.output;
+  EXPECT_TRUE(fs::exists(dir / "eval.json"));
+  EXPECT_EQ(Slurp(dir / "run.json"), run_json);
 }
 
 TEST_F(BatchCliTest, SigtermIsForwardedToTheRunningDive) {
