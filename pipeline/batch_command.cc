@@ -18,6 +18,7 @@
 #include <cstring>
 #include <ctime>
 #include <deque>
+#include <exception>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -278,8 +279,13 @@ int TryLockDive(const fs::path& dive_out) {
     throw ProcessingError(std::string("cannot duplicate a lock descriptor: ") +
                           std::strerror(errno));
   if (::flock(high, LOCK_EX | LOCK_NB) != 0) {
-    ::close(high);
-    return -1;
+    if (errno == EWOULDBLOCK) {
+      ::close(high);
+      return -1;
+    }
+    // A file system without flock (Lustre mounted without -o flock): run unguarded.
+    spdlog::warn("cannot lock {} ({}): running the dive without the guard against a second batch",
+                 (dive_out / kLockFile).string(), std::strerror(errno));
   }
   return high;
 }
@@ -355,7 +361,7 @@ std::string ThumbnailDataUri(const fs::path& preview) {
   return "data:image/png;base64," + Base64Encode(png);
 }
 
-// Columns of summary.csv: header, digits after the point (-1: text) and the value.
+// Columns of summary.csv: header and the formatted value.
 struct SummaryColumn {
   const char* header;
   std::string (*value)(const DiveSummaryRow&);
@@ -800,16 +806,27 @@ BatchResult RunBatch(const BatchRunArgs& args) {
     job = DiveJob();
   };
 
-  // Starts a subprocess for the job in `slot` with SIGINT/SIGTERM blocked; false if stopping.
+  // Starts a subprocess for the job in `slot`; a dive that cannot be started (no stop signal)
+  // is finished as failed. False when nothing was started.
   auto spawn = [&](int slot, const std::vector<std::string>& argv) {
     BlockStopSignals block;
-    if (g_stop_signal) return false;
     DiveJob& job = slots[slot];
+    if (g_stop_signal) {
+      finish(job, "interrupted",
+             job.in_eval ? "run complete, eval not started" : "stopped before it started", -1);
+      return false;
+    }
     const fs::path log = job.dive_out / kLogFile;
     job.log_offset = FileSize(log);
     AppendToLog(log, "==== " + NowText() + " reefmesh batch: " + CommandText(argv));
-    job.pid = Spawn(argv, log, job.lock_fd);
+    try {
+      job.pid = Spawn(argv, log, job.lock_fd);
+    } catch (const ProcessingError& e) {
+      finish(job, "failed", e.what(), -1);  // e.g. too many processes: the other dives go on
+      return false;
+    }
     g_children[slot].store(job.pid);
+    ++running;
     return true;
   };
 
@@ -824,11 +841,7 @@ BatchResult RunBatch(const BatchRunArgs& args) {
     job.in_eval = true;
     job.record["stage"] = "eval";
     WriteRecord(job);
-    if (!spawn(slot, eval)) {
-      finish(job, "interrupted", "run complete, eval not started", -1);
-      return;
-    }
-    ++running;
+    if (!spawn(slot, eval)) return;
     spdlog::info("{}: run complete, scoring: {}", job.dive->name, CommandText(eval));
   };
 
@@ -896,18 +909,13 @@ BatchResult RunBatch(const BatchRunArgs& args) {
                             : s.state == DiveState::kPartial ? "resuming (" + s.reason + ")"
                             : s.stale                        ? "starting afresh"
                                                              : "starting";
-    if (!spawn(slot, run)) {
-      finish(job, "interrupted", "stopped before it started", -1);
-      return;
-    }
+    if (!spawn(slot, run)) return;
     ++result.started;
-    ++running;
     spdlog::info("{}: {}: {}", dive->name, how, CommandText(run));
   };
 
   auto on_exit = [&](int slot, int status) {
     DiveJob& job = slots[slot];
-    g_children[slot].store(0);
     --running;
     const bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
     const fs::path log = job.dive_out / kLogFile;
@@ -936,15 +944,31 @@ BatchResult RunBatch(const BatchRunArgs& args) {
     finish(job, "done", "", status);
   };
 
+  // On an exception (a write of the batch's own files failing), the running dives are stopped
+  // and waited for before it propagates: no orphan keeps writing after the batch has gone.
+  struct StopChildrenOnThrow {
+    std::vector<DiveJob>& slots;
+    ~StopChildrenOnThrow() {
+      if (std::uncaught_exceptions() == 0) return;
+      for (DiveJob& job : slots) {
+        if (job.dive && job.pid > 0) ::kill(job.pid, SIGTERM);
+      }
+      for (DiveJob& job : slots) {
+        if (job.dive && job.pid > 0) ::waitpid(job.pid, nullptr, 0);
+      }
+    }
+  } stop_children_on_throw{slots};
+
   while (true) {
     for (int slot = 0; slot < args.jobs && !g_stop_signal; ++slot) {
       while (slots[slot].dive == nullptr && !queue.empty() && !g_stop_signal) start_next(slot);
     }
     if (running == 0) break;
-    int status = 0;
-    const pid_t pid = ::waitpid(-1, &status, 0);  // blocks until a child ends or a signal arrives
-    if (pid < 0) {
-      if (errno != EINTR) throw ProcessingError(std::string("waitpid: ") + std::strerror(errno));
+    // Blocks until a child ends or a signal arrives. WNOWAIT leaves the child unreaped, so its
+    // pid cannot be reused while it is still in the table the signal handler reads.
+    siginfo_t info{};
+    if (::waitid(P_ALL, 0, &info, WEXITED | WNOWAIT) != 0) {
+      if (errno != EINTR) throw ProcessingError(std::string("waitid: ") + std::strerror(errno));
       if (g_stop_signal && !stop_logged) {
         stop_logged = true;
         spdlog::warn(
@@ -953,6 +977,15 @@ BatchResult RunBatch(const BatchRunArgs& args) {
             static_cast<int>(g_stop_signal), running);
       }
       continue;
+    }
+    BlockStopSignals block;
+    const pid_t pid = info.si_pid;
+    for (int slot = 0; slot < args.jobs; ++slot) {
+      if (slots[slot].dive && slots[slot].pid == pid) g_children[slot].store(0);
+    }
+    int status = 0;
+    if (::waitpid(pid, &status, 0) != pid) {
+      throw ProcessingError(std::string("waitpid: ") + std::strerror(errno));
     }
     for (int slot = 0; slot < args.jobs; ++slot) {
       if (slots[slot].dive && slots[slot].pid == pid) on_exit(slot, status);
