@@ -82,5 +82,6 @@ reefmesh_test(study_test SOURCES pipeline/study_command_test.cc study/depth_trut
 reefmesh_test(batch_test SOURCES batch/card_scan_test.cc batch/manifest_test.cc DEPS reefmesh_batch)
 reefmesh_test(batch_command_test SOURCES pipeline/batch_command_test.cc DEPS reefmesh_pipeline opencv_imgcodecs)
 reefmesh_test(batch_cli_test SOURCES cli/batch_cli_test.cc DEPS reefmesh_batch nlohmann_json::nlohmann_json)
-target_compile_definitions(batch_cli_test PRIVATE REEFMESH_FAULT_SHIM="$<TARGET_FILE:reefmesh_fault_shim>")
+target_compile_definitions(batch_cli_test PRIVATE REEFMESH_FAULT_SHIM="$<TARGET_FILE:reefmesh_fault_shim>"
+  REEFMESH_TEST_CACHE_DIR="${CMAKE_CURRENT_BINARY_DIR}/batch_cli_cache")
 add_dependencies(batch_cli_test reefmesh reefmesh_fault_shim)

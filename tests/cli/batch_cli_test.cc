@@ -1,12 +1,14 @@
 // `reefmesh batch scan|run|summary` as a user runs them (the executable as a subprocess), on a
-// folder of three tiny synthetic dives: one rendered (`reefmesh synth --preset tiny`, once per
-// suite) and copied twice, the third copy's left video cut to a few hundred bytes. The suite's
-// first batch run (two dives at once) is shared by the tests that only read its outputs.
+// folder of three tiny synthetic dives: one rendered (`reefmesh synth --preset tiny`) and copied
+// twice, the third copy's left video cut to a few hundred bytes. The dives, their manifest and a
+// first batch run (two dives at once) are made once per build and shared by every test process
+// (MakeSharedTree); each process works on its own copy.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/file.h>
 
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -124,23 +126,76 @@ size_t Count(const std::string& text, const std::string& what) {
   return n;
 }
 
+// The commands that make the shared dive folder; part of the cache stamp.
+const std::string kSynthArgs = "synth --preset tiny --seed 3 --duration 3 --set blur.stretches=0";
+const std::string kFirstRunArgs = " --jobs 2 --threads 1";
+
+// The executable's identity (size and modification time): a rebuilt reefmesh renders again.
+std::string CacheStamp() {
+  const auto mtime = fs::last_write_time(REEFMESH_BINARY).time_since_epoch().count();
+  return kSynthArgs + kFirstRunArgs + " " + std::to_string(kCorruptBytes) + " " +
+         std::to_string(fs::file_size(REEFMESH_BINARY)) + " " + std::to_string(mtime);
+}
+
+// Makes, once per build of reefmesh, the three-dive card, its manifest and the first batch run
+// in REEFMESH_TEST_CACHE_DIR/tree, with the scan's and the run's output beside it. ctest runs
+// every test case in its own process (some at once): the cache is made under an exclusive
+// flock, so the dive is rendered once, not once per case.
+void MakeSharedTree() {
+  const fs::path cache = REEFMESH_TEST_CACHE_DIR;
+  fs::create_directories(cache);
+  const int lock = ::open((cache / "lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  ASSERT_GE(lock, 0);
+  ::flock(lock, LOCK_EX);  // blocks while another test process makes the tree
+  const std::string stamp = CacheStamp();
+  if (!fs::exists(cache / "stamp") || Slurp(cache / "stamp") != stamp) {
+    fs::remove_all(cache / "tree");
+    fs::remove(cache / "stamp");
+    const fs::path card = cache / "tree" / "card";
+    const fs::path dive1 = card / "site1" / "dive1";
+    fs::create_directories(card / "site1");
+    const testing::CommandResult synth = RunReefmesh(kSynthArgs + " --out " + dive1.string());
+    ASSERT_EQ(synth.code, 0) << synth.output;
+    // One render, copied: the third copy's left video keeps its first bytes only.
+    fs::copy(dive1, card / "site1" / "dive2", fs::copy_options::recursive);
+    fs::copy(dive1, card / "site1" / "dive3", fs::copy_options::recursive);
+    fs::resize_file(card / "site1" / "dive3" / "left.mp4", kCorruptBytes);
+    const fs::path manifest = cache / "tree" / "dives.yaml";
+    const testing::CommandResult scan =
+        RunReefmesh("batch scan " + card.string() + " --out " + manifest.string());
+    const testing::CommandResult run =
+        RunReefmesh("batch run " + manifest.string() + " --out " +
+                    (cache / "tree" / "out").string() + kFirstRunArgs);
+    const nlohmann::json results = {{"scan", {{"code", scan.code}, {"output", scan.output}}},
+                                    {"run", {{"code", run.code}, {"output", run.output}}}};
+    std::ofstream(cache / "results.json") << results.dump();
+    std::ofstream(cache / "stamp") << stamp;
+  }
+  ::close(lock);
+}
+
 class BatchCliTest : public ::testing::Test {
  protected:
+  // Each test process works on its own copy of the shared tree (paths in the manifest are
+  // relative, so the copy is a batch of its own).
   static void SetUpTestSuite() {
+    MakeSharedTree();
     fs::remove_all(SuiteDir());
-    fs::create_directories(Card() / "site1");
-    const fs::path dive1 = Card() / "site1" / "dive1";
-    const testing::CommandResult synth = RunReefmesh(
-        "synth --preset tiny --seed 3 --duration 3 --set blur.stretches=0 --out " + dive1.string());
-    ASSERT_EQ(synth.code, 0) << synth.output;
-    fs::copy(dive1, Card() / "site1" / "dive2", fs::copy_options::recursive);
-    fs::copy(dive1, Card() / "site1" / "dive3", fs::copy_options::recursive);
-    fs::resize_file(Card() / "site1" / "dive3" / "left.mp4", kCorruptBytes);
-    scan_ = new testing::CommandResult(
-        RunReefmesh("batch scan " + Card().string() + " --out " + ManifestPath().string()));
-    first_run_ =
-        new testing::CommandResult(RunReefmesh("batch run " + ManifestPath().string() + " --out " +
-                                               Out().string() + " --jobs 2 --threads 1"));
+    fs::create_directories(SuiteDir());
+    const fs::path tree = fs::path(REEFMESH_TEST_CACHE_DIR) / "tree";
+    fs::copy(tree / "dives.yaml", ManifestPath());
+    fs::copy(tree / "out", Out(), fs::copy_options::recursive);
+    // The cards are only read: hard links where the file system allows them.
+    std::error_code ec;
+    fs::copy(tree / "card", Card(),
+             fs::copy_options::recursive | fs::copy_options::create_hard_links, ec);
+    if (ec) {
+      fs::remove_all(Card());
+      fs::copy(tree / "card", Card(), fs::copy_options::recursive);
+    }
+    const nlohmann::json results = ReadJson(fs::path(REEFMESH_TEST_CACHE_DIR) / "results.json");
+    scan_ = new testing::CommandResult{results["scan"]["code"], results["scan"]["output"]};
+    first_run_ = new testing::CommandResult{results["run"]["code"], results["run"]["output"]};
   }
   static void TearDownTestSuite() {
     fs::remove_all(SuiteDir());
@@ -172,7 +227,7 @@ TEST_F(BatchCliTest, ScanFindsTheThreeDivesWithCalibrationAndGroundTruth) {
   EXPECT_TRUE(m.unmatched.empty());
   // Paths relative to the manifest's folder.
   EXPECT_NE(Slurp(ManifestPath()).find("card/site1/dive1/left.mp4"), std::string::npos);
-  EXPECT_EQ(Slurp(ManifestPath()).find(SuiteDir().string()), std::string::npos);
+  EXPECT_EQ(Slurp(ManifestPath()).find(REEFMESH_TEST_CACHE_DIR), std::string::npos);
 }
 
 TEST_F(BatchCliTest, RunFinishesTwoDivesMarksTheCorruptOneFailedAndExitsNonZero) {
