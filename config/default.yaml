@@ -354,6 +354,9 @@ dense:
   max_lr_difference_px: 1
   # Keep one point per this many pixels in each direction of the matching resolution.
   sample_stride_px: 2
+  # Left pixels closer to the left edge than this percentile of their row's disparities are
+  # dropped: the right camera does not see them, and SGBM gives them a false, too-far match.
+  edge_disparity_percentile: 90
 
 # The growing map: registration, bundle adjustment, fusion.
 map:
@@ -380,6 +383,18 @@ map:
     # Keypoints with a dense depth (no stereo match) that become landmarks, per pair, strongest
     # first: they give registration many more 2D-3D matches than the stereo points alone.
     max_dense_landmarks: 1500
+  # Landmarks triangulated from two consecutive left images.
+  two_view:
+    # Triangulate depthless keypoints matched between the newest two pairs' left images.
+    enabled: true
+    # Lowe ratio of their descriptor matches.
+    ratio: 0.8
+    # Smallest angle between the two lines of sight, degrees (depth is ill-posed below it).
+    min_parallax_deg: 2
+    # Largest reprojection error in either image, pixels.
+    max_error_px: 1.5
+    # A depthless keypoint that is a PnP inlier of a landmark joins its track (adds a view).
+    join_depthless_inliers: true
   # Windowed bundle adjustment.
   bundle_adjustment:
     # Refine the last pairs' poses and landmarks after each registration.

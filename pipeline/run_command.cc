@@ -273,6 +273,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
           o.row["registration"] = EnumToString(o.registration.status);
           o.row["landmark_matches"] = o.registration.landmark_matches;
           o.row["inliers"] = o.registration.inliers;
+          o.row["two_view_landmarks"] = o.registration.two_view_landmarks;
           if (!o.row.contains("dense_points")) o.row["dense_points"] = o.observation.dense_in_left.size();
           if (!o.resumed) {
             EnsureDir(dir);

@@ -1,5 +1,6 @@
 #include "geometry/dense_stereo.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <opencv2/calib3d.hpp>
@@ -10,20 +11,23 @@
 namespace reefmesh {
 
 Status DenseStereoOptions::Check() const {
-  Status block = (block_size % 2 == 1) ? Status::Ok()
-                                       : Status::Invalid("block_size = " + std::to_string(block_size) +
-                                                         ": must be odd");
-  return FirstError({CheckRange("max_width_px", max_width_px, 32, 100000), CheckPositive("min_depth_m", min_depth_m),
-                     max_depth_m > min_depth_m
-                         ? Status::Ok()
-                         : Status::Invalid("max_depth_m = " + FormatValue(max_depth_m) +
-                                           ": must exceed min_depth_m = " + FormatValue(min_depth_m)),
-                     CheckRange("block_size", block_size, 1, 31), block,
-                     CheckRange("uniqueness_ratio", uniqueness_ratio, 0, 100),
-                     CheckAtLeast("speckle_window_px", speckle_window_px, 0),
-                     CheckAtLeast("speckle_range_px", speckle_range_px, 0),
-                     CheckAtLeast("max_lr_difference_px", max_lr_difference_px, -1),
-                     CheckAtLeast("sample_stride_px", sample_stride_px, 1)});
+  Status block =
+      (block_size % 2 == 1)
+          ? Status::Ok()
+          : Status::Invalid("block_size = " + std::to_string(block_size) + ": must be odd");
+  return FirstError(
+      {CheckRange("max_width_px", max_width_px, 32, 100000),
+       CheckPositive("min_depth_m", min_depth_m),
+       max_depth_m > min_depth_m
+           ? Status::Ok()
+           : Status::Invalid("max_depth_m = " + FormatValue(max_depth_m) +
+                             ": must exceed min_depth_m = " + FormatValue(min_depth_m)),
+       CheckRange("block_size", block_size, 1, 31), block,
+       CheckRange("uniqueness_ratio", uniqueness_ratio, 0, 100),
+       CheckAtLeast("speckle_window_px", speckle_window_px, 0),
+       CheckAtLeast("speckle_range_px", speckle_range_px, 0),
+       CheckAtLeast("max_lr_difference_px", max_lr_difference_px, -1),
+       CheckAtLeast("sample_stride_px", sample_stride_px, 1)});
 }
 
 DenseStereo::DenseStereo(const StereoRig& rig, const DenseStereoOptions& options)
@@ -47,15 +51,31 @@ DenseStereo::DenseStereo(const StereoRig& rig, const DenseStereoOptions& options
   baseline_m_ = rig.rectified_baseline_m();
   left_from_rect_ = rig.rect_from_left().t();
   const StereoCalibration& c = rig.calibration();
-  cv::initUndistortRectifyMap(cv::Mat(c.K1), DistortionCoefficients(c.D1), cv::Mat(rig.rect_from_left()),
-                              cv::Mat(p1), size_, CV_32FC1, map_lx_, map_ly_);
-  cv::initUndistortRectifyMap(cv::Mat(c.K2), DistortionCoefficients(c.D2), cv::Mat(rig.rect_from_right()),
-                              cv::Mat(p2), size_, CV_32FC1, map_rx_, map_ry_);
+  cv::initUndistortRectifyMap(cv::Mat(c.K1), DistortionCoefficients(c.D1),
+                              cv::Mat(rig.rect_from_left()), cv::Mat(p1), size_, CV_32FC1, map_lx_,
+                              map_ly_);
+  cv::initUndistortRectifyMap(cv::Mat(c.K2), DistortionCoefficients(c.D2),
+                              cv::Mat(rig.rect_from_right()), cv::Mat(p2), size_, CV_32FC1, map_rx_,
+                              map_ry_);
   // Disparity d = f B / Z; SGBM searches [min_disparity, min_disparity + num_disparities).
   const double d_min = focal_px_ * baseline_m_ / options_.max_depth_m;
   const double d_max = focal_px_ * baseline_m_ / options_.min_depth_m;
+  // Pixels that see image content after rectification; a block there must not overlap the rest.
+  const auto block_inside = [&](const cv::Mat& map_x, const cv::Mat& map_y) {
+    cv::Mat content;
+    cv::remap(cv::Mat(rig.image_size(), CV_8UC1, cv::Scalar(255)), content, map_x, map_y,
+              cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+    // One pixel more than the block: bilinear rectification blends the last content pixel.
+    const int side = options_.block_size + 2;
+    cv::erode(content, content, cv::Mat::ones(side, side, CV_8UC1), cv::Point(-1, -1), 1,
+              cv::BORDER_CONSTANT, cv::Scalar(0));
+    return content;
+  };
+  block_inside_left_ = block_inside(map_lx_, map_ly_);
+  block_inside_right_ = block_inside(map_rx_, map_ry_);
   min_disparity_ = static_cast<int>(std::floor(d_min));
-  num_disparities_ = std::max(16, static_cast<int>(std::ceil((d_max - min_disparity_) / 16.0)) * 16);
+  num_disparities_ =
+      std::max(16, static_cast<int>(std::ceil((d_max - min_disparity_) / 16.0)) * 16);
 }
 
 DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_gray,
@@ -80,7 +100,33 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
   cv::copyMakeBorder(r, r, 0, 0, pad, 0, cv::BORDER_REPLICATE);
   cv::Mat padded16;
   sgbm->compute(l, r, padded16);
-  const cv::Mat disparity16 = padded16(cv::Rect(pad, 0, size_.width, size_.height)).clone();
+  cv::Mat disparity16 = padded16(cv::Rect(pad, 0, size_.width, size_.height)).clone();
+  // Drop matches whose block, in either image, reaches off the image content, and the left edge
+  // strip that the right camera cannot see (where the true partner would lie left of the right
+  // image, SGBM still finds some partner, at too small a disparity).
+  const int16_t invalid = static_cast<int16_t>((min_disparity_ - 1) * 16);
+  std::vector<int16_t> valid;
+  for (int v = 0; v < disparity16.rows; ++v) {
+    int16_t* row = disparity16.ptr<int16_t>(v);
+    const uchar* inside_left = block_inside_left_.ptr<uchar>(v);
+    const uchar* inside_right = block_inside_right_.ptr<uchar>(v);
+    valid.clear();
+    for (int u = 0; u < disparity16.cols; ++u) {
+      if (row[u] <= min_disparity_ * 16) continue;
+      const int partner = static_cast<int>(std::lround(u - row[u] / 16.0));
+      if (!inside_left[u] || partner < 0 || !inside_right[partner]) {
+        row[u] = invalid;
+      } else {
+        valid.push_back(row[u]);
+      }
+    }
+    if (valid.empty()) continue;
+    const size_t k = std::min(valid.size() - 1, static_cast<size_t>(options_.edge_disparity_percentile / 100.0 *
+                                                                     static_cast<double>(valid.size())));
+    std::nth_element(valid.begin(), valid.begin() + static_cast<std::ptrdiff_t>(k), valid.end());
+    const int edge = static_cast<int>(std::ceil(valid[k] / 16.0)) + options_.block_size / 2;
+    for (int u = 0; u < std::min(edge, disparity16.cols); ++u) row[u] = invalid;
+  }
   DensePoints out;
   out.disparity16 = disparity16;
   std::vector<cv::Vec3d> points;
@@ -100,7 +146,8 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
   if (points.empty()) return out;
   const std::vector<cv::Point2d> px = rig_.ProjectLeft(points);
   for (size_t i = 0; i < points.size(); ++i) {
-    const int x = static_cast<int>(std::lround(px[i].x)), y = static_cast<int>(std::lround(px[i].y));
+    const int x = static_cast<int>(std::lround(px[i].x)),
+              y = static_cast<int>(std::lround(px[i].y));
     if (x < 0 || y < 0 || x >= left_color.cols || y >= left_color.rows) continue;
     cv::Vec3b color;
     if (left_color.type() == CV_8UC3) {
@@ -116,8 +163,8 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
   return out;
 }
 
-std::vector<cv::Vec3f> DenseStereo::PointsAtLeftPixels(const cv::Mat& disparity16,
-                                                       const std::vector<cv::Point2f>& left_px) const {
+std::vector<cv::Vec3f> DenseStereo::PointsAtLeftPixels(
+    const cv::Mat& disparity16, const std::vector<cv::Point2f>& left_px) const {
   const float nan = std::numeric_limits<float>::quiet_NaN();
   std::vector<cv::Vec3f> out(left_px.size(), cv::Vec3f(nan, nan, nan));
   if (disparity16.empty() || left_px.empty()) return out;

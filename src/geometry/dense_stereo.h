@@ -35,6 +35,9 @@ struct DenseStereoOptions {
   int max_lr_difference_px = 1;
   // Keep one point per this many pixels in each direction of the matching resolution.
   int sample_stride_px = 2;
+  // Left pixels closer to the left edge than this percentile of their row's disparities are
+  // dropped: the right camera does not see them, and SGBM gives them a false, too-far match.
+  double edge_disparity_percentile = 90;
 
   Status Check() const;
   template <typename V>
@@ -49,6 +52,7 @@ struct DenseStereoOptions {
     v("speckle_range_px", speckle_range_px);
     v("max_lr_difference_px", max_lr_difference_px);
     v("sample_stride_px", sample_stride_px);
+    v("edge_disparity_percentile", edge_disparity_percentile);
   }
 };
 
@@ -82,6 +86,9 @@ class DenseStereo {
   int min_disparity_ = 0, num_disparities_ = 16;
   cv::Size size_;
   cv::Mat map_lx_, map_ly_, map_rx_, map_ry_;  // original -> rectified, matching resolution
+  // Rectified pixels whose whole matching block lies on image content (not on the black border
+  // that undistortion leaves, nor beyond the image edge): SGBM is biased where a block is not.
+  cv::Mat block_inside_left_, block_inside_right_;
   StereoRig rig_;
 };
 

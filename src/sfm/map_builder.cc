@@ -3,13 +3,15 @@
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <deque>
 #include <map>
+#include <numbers>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/features2d.hpp>
-#include <algorithm>
 #include <set>
 
 #include "util/check.h"
@@ -18,7 +20,8 @@ namespace reefmesh {
 namespace {
 
 double MsSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
 }
 
 Eigen::Vector3d ToEigen(const cv::Vec3d& v) { return {v[0], v[1], v[2]}; }
@@ -47,10 +50,15 @@ Eigen::Isometry3d WorldFromCamFromParams(const PoseParams& p) {
 // coordinates scaled by each camera's focal length); the rig (right_from_left) is fixed.
 struct StereoReprojectionCost {
   StereoReprojectionCost(const Eigen::Vector2d& left, const Eigen::Vector2d& right,
-                         const Eigen::Matrix3d& right_from_left_r, const Eigen::Vector3d& right_from_left_t,
-                         double focal_left_px, double focal_right_px)
-      : left_(left), right_(right), r_(right_from_left_r), t_(right_from_left_t),
-        fl_(focal_left_px), fr_(focal_right_px) {}
+                         const Eigen::Matrix3d& right_from_left_r,
+                         const Eigen::Vector3d& right_from_left_t, double focal_left_px,
+                         double focal_right_px)
+      : left_(left),
+        right_(right),
+        r_(right_from_left_r),
+        t_(right_from_left_t),
+        fl_(focal_left_px),
+        fr_(focal_right_px) {}
 
   template <typename T>
   bool operator()(const T* cam_from_world, const T* point_in_world, T* residual) const {
@@ -74,7 +82,8 @@ struct StereoReprojectionCost {
 
 // Reprojection error of a landmark in the left camera only (a keypoint without a stereo match).
 struct MonoReprojectionCost {
-  MonoReprojectionCost(const Eigen::Vector2d& left, double focal_left_px) : left_(left), fl_(focal_left_px) {}
+  MonoReprojectionCost(const Eigen::Vector2d& left, double focal_left_px)
+      : left_(left), fl_(focal_left_px) {}
 
   template <typename T>
   bool operator()(const T* cam_from_world, const T* point_in_world, T* residual) const {
@@ -93,14 +102,20 @@ struct MonoReprojectionCost {
 }  // namespace
 
 Status RegistrationOptions::Check() const {
-  return FirstError({CheckAtLeast("window_pairs", window_pairs, 1),
-                     CheckRange("ratio", ratio, 0.0, 1.0), CheckAtLeast("min_points", min_points, 4),
-                     CheckAtLeast("min_inliers", min_inliers, 4),
-                     CheckPositive("ransac_threshold_px", ransac_threshold_px),
-                     CheckAtLeast("ransac_iterations", ransac_iterations, 1),
-                     CheckRange("ransac_confidence", ransac_confidence, 0.5, 0.999999),
-                     CheckPositive("max_track_disagreement", max_track_disagreement),
-                     CheckAtLeast("max_dense_landmarks", max_dense_landmarks, 0)});
+  return FirstError(
+      {CheckAtLeast("window_pairs", window_pairs, 1), CheckRange("ratio", ratio, 0.0, 1.0),
+       CheckAtLeast("min_points", min_points, 4), CheckAtLeast("min_inliers", min_inliers, 4),
+       CheckPositive("ransac_threshold_px", ransac_threshold_px),
+       CheckAtLeast("ransac_iterations", ransac_iterations, 1),
+       CheckRange("ransac_confidence", ransac_confidence, 0.5, 0.999999),
+       CheckPositive("max_track_disagreement", max_track_disagreement),
+       CheckAtLeast("max_dense_landmarks", max_dense_landmarks, 0)});
+}
+
+Status TwoViewOptions::Check() const {
+  return FirstError({CheckRange("ratio", ratio, 0.0, 1.0),
+                     CheckRange("min_parallax_deg", min_parallax_deg, 0.0, 90.0),
+                     CheckPositive("max_error_px", max_error_px)});
 }
 
 Status BundleAdjustmentOptions::Check() const {
@@ -110,23 +125,28 @@ Status BundleAdjustmentOptions::Check() const {
 }
 
 Status MapOptions::Check() const {
-  return FirstError({registration.Check().WithPrefix("registration."),
-                     bundle_adjustment.Check().WithPrefix("bundle_adjustment."),
-                     fusion.Check().WithPrefix("fusion."), CheckPositive("landmark_weight", landmark_weight),
-                     CheckAtLeast("dense_weight", dense_weight, 0.0)});
+  return FirstError(
+      {registration.Check().WithPrefix("registration."), two_view.Check().WithPrefix("two_view."),
+       bundle_adjustment.Check().WithPrefix("bundle_adjustment."),
+       fusion.Check().WithPrefix("fusion."), CheckPositive("landmark_weight", landmark_weight),
+       CheckAtLeast("dense_weight", dense_weight, 0.0)});
 }
 
 struct MapBuilder::Window {
   struct Pair {
     int slot = 0;  // in the segment's pairs
     PoseParams cam_from_world{};
-    std::vector<Eigen::Vector2d> left_normalized;   // per keypoint
-    std::vector<int> point_of_keypoint;             // stereo point of each keypoint, -1: none
-    std::vector<Eigen::Vector2d> right_normalized;  // per stereo point
-    std::vector<Eigen::Vector2f> left_px, right_px; // per keypoint / per stereo point
-    std::vector<int64_t> landmark_of_keypoint;      // -1: none
+    std::vector<Eigen::Vector2d> left_normalized;    // per keypoint
+    std::vector<int> point_of_keypoint;              // stereo point of each keypoint, -1: none
+    std::vector<Eigen::Vector2d> right_normalized;   // per stereo point
+    std::vector<Eigen::Vector2f> left_px, right_px;  // per keypoint / per stereo point
+    std::vector<int64_t> landmark_of_keypoint;       // -1: none
     std::vector<cv::Vec3f> dense_in_left;
     std::vector<cv::Vec3b> dense_colors;
+    // Keypoints with no depth of their own and their descriptors: two-view candidates.
+    std::vector<int> depthless_keypoints;
+    cv::Mat depthless_descriptors;
+    std::vector<cv::Vec3b> depthless_colors;
   };
   struct Landmark {
     Eigen::Vector3d point_in_world;
@@ -157,14 +177,16 @@ PairRegistration MapBuilder::AddPair(const PairObservation& pair) {
   PairRegistration result;
   if (static_cast<int>(pair.size()) < options_.registration.min_points) return result;
   const size_t keypoints = pair.keypoints_px.size();
-  if (pair.point_keypoint.size() != pair.size() || pair.keypoint_descriptors.rows != static_cast<int>(keypoints) ||
+  if (pair.point_keypoint.size() != pair.size() ||
+      pair.keypoint_descriptors.rows != static_cast<int>(keypoints) ||
       pair.keypoint_response.size() != keypoints || pair.keypoint_colors.size() != keypoints ||
       (!pair.keypoint_in_left.empty() && pair.keypoint_in_left.size() != keypoints) ||
       pair.left_px.size() != pair.size() || pair.right_px.size() != pair.size() ||
       pair.colors.size() != pair.size() || pair.dense_colors.size() != pair.dense_in_left.size() ||
       std::any_of(pair.point_keypoint.begin(), pair.point_keypoint.end(),
                   [&](int k) { return k < 0 || k >= static_cast<int>(keypoints); })) {
-    throw InputError("pair " + std::to_string(pair.pair_index) + ": observation arrays differ in length");
+    throw InputError("pair " + std::to_string(pair.pair_index) +
+                     ": observation arrays differ in length");
   }
   if (segments_.empty()) {
     StartSegment(pair);
@@ -210,7 +232,8 @@ void MapBuilder::StartSegment(const PairObservation& pair) {
   mean /= static_cast<double>(points.size());
   // The camera (origin) looks at the floor: the floor's normal points back along -mean.
   segment.surface = std::make_unique<HeightMap>(FitPlaneFrame(points, -mean), options_.fusion);
-  AddToWindow(pair, Eigen::Isometry3d::Identity(), std::vector<int64_t>(pair.keypoints_px.size(), -1), nullptr);
+  AddToWindow(pair, Eigen::Isometry3d::Identity(),
+              std::vector<int64_t>(pair.keypoints_px.size(), -1), nullptr);
 }
 
 bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_from_left,
@@ -229,7 +252,8 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
   cv::Mat train;
   cv::vconcat(rows, train);
   if (train.type() != pair.keypoint_descriptors.type()) {
-    throw InputError("pair " + std::to_string(pair.pair_index) + ": descriptor type differs from the map's");
+    throw InputError("pair " + std::to_string(pair.pair_index) +
+                     ": descriptor type differs from the map's");
   }
   const int norm = train.depth() == CV_8U ? cv::NORM_HAMMING : cv::NORM_L2;
   cv::BFMatcher matcher(norm);
@@ -258,10 +282,11 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
   const StereoCalibration& c = rig_.calibration();
   const cv::Mat dist = DistortionCoefficients(c.D1);
   cv::Mat rvec, tvec, inliers;
-  const bool ok = cv::solvePnPRansac(object, image, cv::Mat(c.K1), dist, rvec, tvec, false,
-                                     options_.registration.ransac_iterations,
-                                     static_cast<float>(options_.registration.ransac_threshold_px),
-                                     options_.registration.ransac_confidence, inliers, cv::SOLVEPNP_EPNP);
+  const bool ok =
+      cv::solvePnPRansac(object, image, cv::Mat(c.K1), dist, rvec, tvec, false,
+                         options_.registration.ransac_iterations,
+                         static_cast<float>(options_.registration.ransac_threshold_px),
+                         options_.registration.ransac_confidence, inliers, cv::SOLVEPNP_EPNP);
   if (!ok || inliers.rows < options_.registration.min_inliers) {
     result->inliers = ok ? inliers.rows : 0;
     return false;
@@ -291,7 +316,11 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
     // Join the track only where this pair's own 3D point agrees with the landmark.
     if (pair.keypoint_in_left.empty()) continue;
     const cv::Vec3f& q = pair.keypoint_in_left[kp];
-    if (!std::isfinite(q[2])) continue;
+    if (!std::isfinite(q[2])) {
+      // No depth to compare: being a PnP inlier (reprojection within the threshold) is the check.
+      if (options_.two_view.join_depthless_inliers) (*landmark_of_keypoint)[kp] = id;
+      continue;
+    }
     const Eigen::Vector3d p(q[0], q[1], q[2]);
     if ((*world_from_left * p - w.landmarks.at(id).point_in_world).norm() >
         options_.registration.max_track_disagreement * p.z()) {
@@ -303,22 +332,27 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
 }
 
 void MapBuilder::AddToWindow(const PairObservation& pair, const Eigen::Isometry3d& world_from_left,
-                             const std::vector<int64_t>& landmark_of_keypoint, PairRegistration* result) {
+                             const std::vector<int64_t>& landmark_of_keypoint,
+                             PairRegistration* result) {
   MapSegment& segment = segments_.back();
   Window& w = *window_;
   const int slot = static_cast<int>(segment.pairs.size());
-  segment.pairs.push_back({pair.pair_index, pair.left_frame, pair.left_time_s, world_from_left, false});
+  segment.pairs.push_back(
+      {pair.pair_index, pair.left_frame, pair.left_time_s, world_from_left, false});
   segment.images.emplace_back();
   Window::Pair& wp = w.pairs.emplace_back();
   wp.slot = slot;
   wp.cam_from_world = ParamsFromWorldFromCam(world_from_left);
   const size_t keypoints = pair.keypoints_px.size();
-  for (const cv::Point2d& n : rig_.NormalizeLeft(ToPoint2d(pair.keypoints_px))) wp.left_normalized.emplace_back(n.x, n.y);
-  for (const cv::Point2d& n : rig_.NormalizeRight(pair.right_px)) wp.right_normalized.emplace_back(n.x, n.y);
+  for (const cv::Point2d& n : rig_.NormalizeLeft(ToPoint2d(pair.keypoints_px)))
+    wp.left_normalized.emplace_back(n.x, n.y);
+  for (const cv::Point2d& n : rig_.NormalizeRight(pair.right_px))
+    wp.right_normalized.emplace_back(n.x, n.y);
   for (const cv::Point2f& p : pair.keypoints_px) wp.left_px.emplace_back(p.x, p.y);
   for (const cv::Point2d& p : pair.right_px) wp.right_px.emplace_back(p.x, p.y);
   wp.point_of_keypoint.assign(keypoints, -1);
-  for (size_t i = 0; i < pair.size(); ++i) wp.point_of_keypoint[pair.point_keypoint[i]] = static_cast<int>(i);
+  for (size_t i = 0; i < pair.size(); ++i)
+    wp.point_of_keypoint[pair.point_keypoint[i]] = static_cast<int>(i);
   wp.landmark_of_keypoint.assign(keypoints, -1);
   wp.dense_in_left = pair.dense_in_left;
   wp.dense_colors = pair.dense_colors;
@@ -347,7 +381,8 @@ void MapBuilder::AddToWindow(const PairObservation& pair, const Eigen::Isometry3
   // Stereo points not yet in a track become landmarks...
   for (size_t i = 0; i < pair.size(); ++i) {
     const int kp = pair.point_keypoint[i];
-    if (wp.landmark_of_keypoint[kp] < 0) new_landmark(kp, ToEigen(pair.point_in_left[i]), pair.colors[i]);
+    if (wp.landmark_of_keypoint[kp] < 0)
+      new_landmark(kp, ToEigen(pair.point_in_left[i]), pair.colors[i]);
   }
   // ...and so do the strongest keypoints with a dense depth (index order breaks ties).
   if (!pair.keypoint_in_left.empty() && options_.registration.max_dense_landmarks > 0) {
@@ -368,6 +403,76 @@ void MapBuilder::AddToWindow(const PairObservation& pair, const Eigen::Isometry3
       new_landmark(kp, Eigen::Vector3d(p[0], p[1], p[2]), pair.keypoint_colors[kp]);
     }
   }
+  if (options_.two_view.enabled && !pair.keypoint_in_left.empty())
+    AddTwoViewLandmarks(pair, result);
+}
+
+void MapBuilder::AddTwoViewLandmarks(const PairObservation& pair, PairRegistration* result) {
+  Window& w = *window_;
+  Window::Pair& wp = w.pairs.back();
+  std::vector<cv::Mat> rows;
+  for (size_t kp = 0; kp < pair.keypoints_px.size(); ++kp) {
+    if (wp.landmark_of_keypoint[kp] >= 0 || std::isfinite(pair.keypoint_in_left[kp][2])) continue;
+    wp.depthless_keypoints.push_back(static_cast<int>(kp));
+    rows.push_back(pair.keypoint_descriptors.row(static_cast<int>(kp)));
+    wp.depthless_colors.push_back(pair.keypoint_colors[kp]);
+  }
+  if (rows.empty()) return;
+  cv::vconcat(rows, wp.depthless_descriptors);
+  if (w.pairs.size() < 2) return;
+  Window::Pair& prev = w.pairs[w.pairs.size() - 2];
+  if (prev.depthless_descriptors.empty() ||
+      prev.depthless_descriptors.type() != wp.depthless_descriptors.type()) {
+    return;
+  }
+  const int norm = wp.depthless_descriptors.depth() == CV_8U ? cv::NORM_HAMMING : cv::NORM_L2;
+  cv::BFMatcher matcher(norm);
+  std::vector<std::vector<cv::DMatch>> knn;
+  matcher.knnMatch(wp.depthless_descriptors, prev.depthless_descriptors, knn, 2);
+  const Eigen::Isometry3d world_from_prev = WorldFromCamFromParams(prev.cam_from_world);
+  const Eigen::Isometry3d prev_from_world = world_from_prev.inverse();
+  const Eigen::Isometry3d world_from_new = WorldFromCamFromParams(wp.cam_from_world);
+  const Eigen::Isometry3d new_from_world = world_from_new.inverse();
+  const double focal_px = rig_.calibration().K1(0, 0);
+  const double min_cos = std::cos(options_.two_view.min_parallax_deg * std::numbers::pi / 180.0);
+  const Eigen::Vector3d o1 = world_from_prev.translation(), o2 = world_from_new.translation();
+  std::set<int> used_prev;
+  const int64_t before = w.next_id;
+  for (const auto& m : knn) {
+    if (m.empty()) continue;
+    if (m.size() == 2 && m[0].distance >= options_.two_view.ratio * m[1].distance) continue;
+    const int kp_new = wp.depthless_keypoints[m[0].queryIdx];
+    const int kp_prev = prev.depthless_keypoints[m[0].trainIdx];
+    // The previous pair's keypoint may have become a landmark since (a track join).
+    if (prev.landmark_of_keypoint[kp_prev] >= 0 || !used_prev.insert(kp_prev).second) continue;
+    // Midpoint of the two lines of sight, in the world.
+    const Eigen::Vector3d d1 =
+        (world_from_prev.linear() * prev.left_normalized[kp_prev].homogeneous()).normalized();
+    const Eigen::Vector3d d2 =
+        (world_from_new.linear() * wp.left_normalized[kp_new].homogeneous()).normalized();
+    const double b = d1.dot(d2);  // cosine of the parallax angle
+    if (b > min_cos) continue;
+    const Eigen::Vector3d r = o2 - o1;
+    const double denom = 1 - b * b;
+    const double s1 = (d1.dot(r) - b * d2.dot(r)) / denom, s2 = (b * d1.dot(r) - d2.dot(r)) / denom;
+    if (s1 <= 0 || s2 <= 0) continue;  // behind a camera
+    const Eigen::Vector3d x = 0.5 * ((o1 + s1 * d1) + (o2 + s2 * d2));
+    const Eigen::Vector3d p1 = prev_from_world * x, p2 = new_from_world * x;
+    if (p1.z() <= 0 || p2.z() <= 0) continue;
+    const double e1 = focal_px * (p1.head<2>() / p1.z() - prev.left_normalized[kp_prev]).norm();
+    const double e2 = focal_px * (p2.head<2>() / p2.z() - wp.left_normalized[kp_new]).norm();
+    if (e1 > options_.two_view.max_error_px || e2 > options_.two_view.max_error_px) continue;
+    const int64_t id = w.next_id++;
+    Window::Landmark& l = w.landmarks[id];
+    l.point_in_world = x;
+    l.color = pair.keypoint_colors[kp_new];
+    l.descriptor = pair.keypoint_descriptors.row(kp_new).clone();
+    l.track = {{prev.slot, kp_prev}, {wp.slot, kp_new}};
+    l.last_slot = wp.slot;
+    prev.landmark_of_keypoint[kp_prev] = id;
+    wp.landmark_of_keypoint[kp_new] = id;
+  }
+  if (result) result->two_view_landmarks = static_cast<int>(w.next_id - before);
 }
 
 void MapBuilder::Adjust() {
@@ -396,12 +501,14 @@ void MapBuilder::Adjust() {
     for (const auto& [slot, kp] : l.track) {
       Window::Pair* wp = w.Find(slot);
       if (!wp) continue;
-      auto [it, inserted] = points.try_emplace(id, std::array<double, 3>{l.point_in_world.x(), l.point_in_world.y(),
-                                                                        l.point_in_world.z()});
+      auto [it, inserted] = points.try_emplace(
+          id,
+          std::array<double, 3>{l.point_in_world.x(), l.point_in_world.y(), l.point_in_world.z()});
       const int i = wp->point_of_keypoint[kp];
       if (i >= 0) {
-        auto* cost = new ceres::AutoDiffCostFunction<StereoReprojectionCost, 4, 6, 3>(new StereoReprojectionCost(
-            wp->left_normalized[kp], wp->right_normalized[i], r_rl, t_rl, fl, fr));
+        auto* cost = new ceres::AutoDiffCostFunction<StereoReprojectionCost, 4, 6, 3>(
+            new StereoReprojectionCost(wp->left_normalized[kp], wp->right_normalized[i], r_rl, t_rl,
+                                       fl, fr));
         problem.AddResidualBlock(cost, &loss, wp->cam_from_world.data(), it->second.data());
       } else {
         auto* cost = new ceres::AutoDiffCostFunction<MonoReprojectionCost, 2, 6, 3>(
@@ -429,8 +536,10 @@ void MapBuilder::Adjust() {
   ceres::Solve(solver, &problem, &summary);
   if (!summary.IsSolutionUsable()) return;
   MapSegment& segment = segments_.back();
-  for (Window::Pair& wp : w.pairs) segment.pairs[wp.slot].world_from_left = WorldFromCamFromParams(wp.cam_from_world);
-  for (const auto& [id, p] : points) w.landmarks.at(id).point_in_world = Eigen::Vector3d(p[0], p[1], p[2]);
+  for (Window::Pair& wp : w.pairs)
+    segment.pairs[wp.slot].world_from_left = WorldFromCamFromParams(wp.cam_from_world);
+  for (const auto& [id, p] : points)
+    w.landmarks.at(id).point_in_world = Eigen::Vector3d(p[0], p[1], p[2]);
 }
 
 void MapBuilder::Retire(bool all) {
@@ -465,7 +574,8 @@ void MapBuilder::Retire(bool all) {
       for (const auto& [slot, kp] : l.track) {
         const Window::Pair* wp = w.Find(slot);
         if (!wp) continue;
-        const Eigen::Vector3d p = WorldFromCamFromParams(wp->cam_from_world).inverse() * l.point_in_world;
+        const Eigen::Vector3d p =
+            WorldFromCamFromParams(wp->cam_from_world).inverse() * l.point_in_world;
         error_sum += c.K1(0, 0) * (p.head<2>() / p.z() - wp->left_normalized[kp]).norm();
         ++error_count;
         const int i = wp->point_of_keypoint[kp];
@@ -484,8 +594,8 @@ void MapBuilder::Retire(bool all) {
     if (options_.dense_weight > 0) {
       for (size_t i = 0; i < oldest.dense_in_left.size(); ++i) {
         const cv::Vec3f& p = oldest.dense_in_left[i];
-        segment.surface->Add(world_from_left * Eigen::Vector3d(p[0], p[1], p[2]), oldest.dense_colors[i],
-                             options_.dense_weight);
+        segment.surface->Add(world_from_left * Eigen::Vector3d(p[0], p[1], p[2]),
+                             oldest.dense_colors[i], options_.dense_weight);
       }
     }
     // The pair's observations of landmarks that were kept, for the COLMAP model.
@@ -516,10 +626,12 @@ size_t MapBuilder::map_bytes() const {
   size_t bytes = 0;
   for (const MapSegment& s : segments_) {
     if (s.surface) bytes += s.surface->Stats().bytes;
-    for (const MapPoint& p : s.points) bytes += sizeof(MapPoint) + p.track.size() * sizeof(std::pair<int, int>);
+    for (const MapPoint& p : s.points)
+      bytes += sizeof(MapPoint) + p.track.size() * sizeof(std::pair<int, int>);
     for (const MapPairImages& im : s.images)
-      bytes += sizeof(MapPairImages) + (im.left_px.size() + im.right_px.size()) *
-                                           (sizeof(Eigen::Vector2f) + sizeof(int) + sizeof(int64_t));
+      bytes +=
+          sizeof(MapPairImages) + (im.left_px.size() + im.right_px.size()) *
+                                      (sizeof(Eigen::Vector2f) + sizeof(int) + sizeof(int64_t));
     bytes += s.pairs.size() * sizeof(MapPair);
   }
   return bytes;
@@ -528,11 +640,13 @@ size_t MapBuilder::map_bytes() const {
 size_t MapBuilder::window_bytes() const {
   size_t bytes = 0;
   for (const Window::Pair& p : window_->pairs)
-    bytes += p.left_normalized.size() * (2 * sizeof(double) + sizeof(Eigen::Vector2f) + sizeof(int) + sizeof(int64_t)) +
+    bytes += p.left_normalized.size() *
+                 (2 * sizeof(double) + sizeof(Eigen::Vector2f) + sizeof(int) + sizeof(int64_t)) +
              p.right_normalized.size() * (2 * sizeof(double) + sizeof(Eigen::Vector2f)) +
              p.dense_in_left.size() * (sizeof(cv::Vec3f) + sizeof(cv::Vec3b));
   for (const auto& [id, l] : window_->landmarks)
-    bytes += sizeof(l) + l.descriptor.total() * l.descriptor.elemSize() + l.track.size() * sizeof(std::pair<int, int>);
+    bytes += sizeof(l) + l.descriptor.total() * l.descriptor.elemSize() +
+             l.track.size() * sizeof(std::pair<int, int>);
   return bytes;
 }
 

@@ -66,6 +66,32 @@ struct RegistrationOptions {
   }
 };
 
+// Landmarks from two consecutive left images, for keypoints without a stereo or dense depth: the
+// strip of the left image the right camera never sees, and where semi-global matching fails. The
+// motion between pairs is the baseline, so this strip gets points too.
+struct TwoViewOptions {
+  // Triangulate depthless keypoints matched between the newest two pairs' left images.
+  bool enabled = true;
+  // Lowe ratio of their descriptor matches.
+  double ratio = 0.8;
+  // Smallest angle between the two lines of sight, degrees (depth is ill-posed below it).
+  double min_parallax_deg = 2.0;
+  // Largest reprojection error in either image, pixels.
+  double max_error_px = 1.5;
+  // A depthless keypoint that is a PnP inlier of a landmark joins its track (adds a view).
+  bool join_depthless_inliers = true;
+
+  Status Check() const;
+  template <typename V>
+  void Visit(V& v) {
+    v("enabled", enabled);
+    v("ratio", ratio);
+    v("min_parallax_deg", min_parallax_deg);
+    v("max_error_px", max_error_px);
+    v("join_depthless_inliers", join_depthless_inliers);
+  }
+};
+
 struct BundleAdjustmentOptions {
   // Refine the last pairs' poses and landmarks after each registration.
   bool enabled = true;
@@ -89,6 +115,8 @@ struct BundleAdjustmentOptions {
 struct MapOptions {
   // Registration of each pair to the map.
   RegistrationOptions registration;
+  // Landmarks triangulated from two consecutive left images.
+  TwoViewOptions two_view;
   // Windowed bundle adjustment.
   BundleAdjustmentOptions bundle_adjustment;
   // Fusion of points into the height map and its mesh.
@@ -103,6 +131,7 @@ struct MapOptions {
   template <typename V>
   void Visit(V& v) {
     v("registration", registration);
+    v("two_view", two_view);
     v("bundle_adjustment", bundle_adjustment);
     v("fusion", fusion);
     v("landmark_weight", landmark_weight);
@@ -128,10 +157,11 @@ constexpr std::span<const EnumName<RegistrationStatus>> EnumNames(RegistrationSt
 
 struct PairRegistration {
   RegistrationStatus status = RegistrationStatus::kNoPoints;
-  int segment = -1;         // segment the pair is in, -1 when not in the map
-  int landmark_matches = 0;  // descriptor matches to landmarks
-  int inliers = 0;           // PnP inliers
-  int track_joins = 0;       // points that joined an existing landmark
+  int segment = -1;            // segment the pair is in, -1 when not in the map
+  int landmark_matches = 0;    // descriptor matches to landmarks
+  int inliers = 0;             // PnP inliers
+  int track_joins = 0;         // points that joined an existing landmark
+  int two_view_landmarks = 0;  // landmarks triangulated from this and the previous left image
   double register_ms = 0, bundle_ms = 0, fusion_ms = 0;
 };
 
@@ -166,10 +196,10 @@ struct MapPairImages {
 };
 
 struct MapSegment {
-  std::vector<MapPair> pairs;             // registration order; slot = index here
-  std::vector<MapPairImages> images;      // per slot, filled when the pair's pose is final
-  std::vector<MapPoint> points;           // finished landmarks
-  std::unique_ptr<HeightMap> surface;     // null until the segment has its first pair
+  std::vector<MapPair> pairs;          // registration order; slot = index here
+  std::vector<MapPairImages> images;   // per slot, filled when the pair's pose is final
+  std::vector<MapPoint> points;        // finished landmarks
+  std::unique_ptr<HeightMap> surface;  // null until the segment has its first pair
 };
 
 class MapBuilder {
@@ -196,6 +226,7 @@ class MapBuilder {
                 std::vector<int64_t>* landmark_of_keypoint, PairRegistration* result);
   void AddToWindow(const PairObservation& pair, const Eigen::Isometry3d& world_from_left,
                    const std::vector<int64_t>& landmark_of_keypoint, PairRegistration* result);
+  void AddTwoViewLandmarks(const PairObservation& pair, PairRegistration* result);
   void Adjust();
   void Retire(bool all);
 

@@ -95,6 +95,25 @@ TEST_F(DenseStereoTest, FrontoParallelPlaneComesBackAtItsDepth) {
             << ", p90 " << p90 << "\n";
 }
 
+// The left columns whose true partner lies left of the right image: SGBM finds some other,
+// farther partner there, so the strip must give no points (nor any far outliers).
+TEST_F(DenseStereoTest, TheStripTheRightCameraCannotSeeGivesNoPoints) {
+  const double disparity_px = kFocalPx * kBaselineM / kDepthM;
+  const DenseStereo dense(rig_, {});
+  const DensePoints out = dense.Compute(left_, right_, left_);
+  ASSERT_GT(out.points_in_left.size(), 15000u);
+  int in_strip = 0;
+  double worst = 0;
+  for (size_t i = 0; i < out.points_in_left.size(); ++i) {
+    if (out.left_px[i].x < disparity_px) ++in_strip;
+    worst = std::max(worst, std::abs(out.points_in_left[i][2] - kDepthM) / kDepthM);
+  }
+  EXPECT_EQ(in_strip, 0);
+  EXPECT_LT(worst, 0.1);
+  std::cout << "strip test: " << out.points_in_left.size() << " points, worst |z - Z| / Z " << worst
+            << "\n";
+}
+
 TEST_F(DenseStereoTest, PointsAtLeftPixelsGiveTheDepthThere) {
   const DenseStereo dense(rig_, {});
   const DensePoints out = dense.Compute(left_, right_, left_);

@@ -38,11 +38,18 @@ struct Scene {
   std::vector<Eigen::Isometry3d> world_from_left;
 };
 
-Scene MakeScene(int num_pairs) {
+double along_y_or(bool along_image_y, double if_along_y, double if_along_x) {
+  return along_image_y ? if_along_y : if_along_x;
+}
+
+// `along_image_y`: the transect runs along the cameras' y axis (image up/down, as in the sample
+// dive) instead of x, so the strip only the left camera sees stays beside the track.
+Scene MakeScene(int num_pairs, bool along_image_y = false) {
   Scene s;
   std::mt19937 rng(1);
-  const double x_max = 0.3 * (num_pairs - 1) + 1.6;
-  std::uniform_real_distribution<double> ux(-1.6, x_max), uy(-1.0, 1.0);
+  const double along_max = 0.3 * (num_pairs - 1) + 1.6;
+  std::uniform_real_distribution<double> ux(-1.6, along_y_or(along_image_y, 1.6, along_max)),
+      uy(-1.0, along_y_or(along_image_y, along_max, 1.0));
   for (int i = 0; i < 5000; ++i) {
     const double x = ux(rng), y = uy(rng);
     s.points.emplace_back(x, y, FloorZ(x, y));
@@ -57,6 +64,7 @@ Scene MakeScene(int num_pairs) {
                         .toRotationMatrix();
     pose.translation() =
         Eigen::Vector3d(0.3 * k, 0.02 * std::sin(0.8 * k), 0.01 * std::cos(1.1 * k));
+    if (along_image_y) std::swap(pose.translation().x(), pose.translation().y());
     s.world_from_left.push_back(pose);
   }
   return s;
@@ -289,6 +297,46 @@ TEST_F(MapBuilderTest, BundleAdjustmentLowersThePointError) {
     EXPECT_LT(pose_on.worst_position_m, 0.005);
     EXPECT_LT(pose_on.worst_angle_deg, 0.1);
   }
+}
+
+// The strip of the left image that the right camera never sees has no stereo depth; two
+// consecutive left images triangulate it, with the registered poses as the baseline.
+TEST_F(MapBuilderTest, TwoViewLandmarksFillTheStripTheRightCameraMisses) {
+  const Scene scene = MakeScene(8, /*along_image_y=*/true);
+  const std::vector<Observation> obs = ObserveAll(rig_, scene, 0.25);
+  // True points that are a stereo point in no pair: only two-view triangulation can map them.
+  std::set<int> stereo_points;
+  for (const Observation& o : obs)
+    for (int kp : o.pair.point_keypoint) stereo_points.insert(o.scene_point_of_keypoint[kp]);
+  MapOptions off;
+  off.two_view.enabled = false;
+  const MapRun on_run = Feed(rig_, obs), off_run = Feed(rig_, obs, off);
+  auto left_only = [&](const MapRun& run, double* mean_error_m) {
+    const MapSegment& segment = run.builder->segment(0);
+    int count = 0;
+    double sum = 0;
+    for (const MapPoint& p : segment.points) {
+      const auto& [slot, kp] = p.track.front();
+      const int truth = obs[segment.pairs[slot].pair_index].scene_point_of_keypoint[kp];
+      if (stereo_points.count(truth)) continue;
+      ++count;
+      sum += (scene.world_from_left[0] * p.point_in_world - scene.points[truth]).norm();
+    }
+    *mean_error_m = count > 0 ? sum / count : 0;
+    return count;
+  };
+  double error_on = 0, error_off = 0;
+  const int mapped_on = left_only(on_run, &error_on), mapped_off = left_only(off_run, &error_off);
+  int made = 0;
+  for (const PairRegistration& r : on_run.results) made += r.two_view_landmarks;
+  std::cout << "left-only points mapped: " << mapped_on << " (mean error " << error_on * 1000
+            << " mm) with two-view landmarks, " << mapped_off << " without; " << made
+            << " two-view landmarks made\n";
+  EXPECT_EQ(mapped_off, 0);
+  EXPECT_GT(mapped_on, 100);
+  EXPECT_LT(error_on, 0.006);
+  EXPECT_EQ(PointErrorsOf(on_run.builder->segment(0), scene, obs).impure_tracks, 0);
+  EXPECT_LT(PoseErrorsOf(on_run.builder->segment(0), scene).worst_position_m, 0.005);
 }
 
 TEST_F(MapBuilderTest, SameInputsGiveBitIdenticalPoses) {
