@@ -330,6 +330,10 @@ run:
   # Write the map's mesh, points and trajectory every this many pairs (0: at the end only), so
   # that a user can look at the map mid-dive.
   snapshot_every_pairs: 10
+  # A segment run (--segment START:END) also covers this many seconds after END, so that
+  # consecutive segments share a stretch of the dive from which `reefmesh merge` registers one to
+  # the other: at 0.4 m/s and 2 m altitude, 5 s is about one image footprint of travel.
+  segment_overlap_s: 5
 
 # Dense points by semi-global matching, fused into the map between the features.
 dense:
@@ -458,3 +462,30 @@ preview:
   # Camera track line thickness and start marker radius, pixels.
   track_thickness_px: 2
   start_radius_px: 6
+
+# Joining segment runs of one dive (reefmesh merge).
+merge:
+  # Registration of each segment to the one before it, from their overlap alone.
+  alignment:
+    # rigid_3d (3D-3D RANSAC + least squares) or pnp (later keypoints against earlier 3D points).
+    method: rigid_3d
+    # Lowe ratio of descriptor matches between a later pair and an earlier pair, in (0, 1].
+    ratio: 0.8
+    # Each later overlap pair is matched with this many earlier overlap pairs, nearest in time.
+    pairs_per_pair: 2
+    # rigid_3d: a match is an inlier when its two points lie within this fraction of their depth
+    # of each other after the fit (stereo depth error grows with depth; as map.registration's
+    # max_track_disagreement).
+    inlier_depth_fraction: 0.03
+    # pnp: inlier threshold, original left pixels.
+    ransac_threshold_px: 2
+    # RANSAC hypotheses (rigid_3d: over all matches; pnp: per later pair), seeded.
+    ransac_iterations: 2000
+    # rigid_3d: rounds of inlier re-selection and least squares after RANSAC.
+    refine_rounds: 3
+    # Fewer inliers than this: the join fails (the later segment stays in its own frame).
+    min_inliers: 30
+  # Merged surface source: pair_points re-fuses each pair once (the pair's own segment before the
+  # middle of an overlap, the next one after it) into one new height map with map.fusion and the
+  # map's weights; mesh_vertices re-fuses the segments' mesh vertices (each one cell's weight).
+  surface: pair_points

@@ -16,10 +16,10 @@ YAML::Node LoadConfigTree(const std::string& config_path, const std::vector<std:
 
 Status Config::Check() const {
   const std::pair<const char*, Status> checks[] = {
-      {"", pair.Check()},           {"video.", video.Check()}, {"sync.", sync.Check()},
-      {"select.", select.Check()}, {"run.", run.Check()},
-      {"dense.", dense.Check()},   {"map.", map.Check()},     {"metrics.", metrics.Check()},
-      {"preview.", preview.Check()},
+      {"", pair.Check()},          {"video.", video.Check()},     {"sync.", sync.Check()},
+      {"select.", select.Check()}, {"run.", run.Check()},         {"dense.", dense.Check()},
+      {"map.", map.Check()},       {"metrics.", metrics.Check()}, {"preview.", preview.Check()},
+      {"merge.", merge.Check()},
   };
   for (const auto& [prefix, status] : checks) {
     if (!status.ok()) return status.WithPrefix(prefix);

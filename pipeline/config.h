@@ -2,17 +2,17 @@
 // The whole configuration: one section per stage, each mapping one to one onto that stage's
 // Options struct. config/default.yaml documents every key with its default.
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
-#include "io/video_reader.h"
-#include "reconstruct/pair_reconstruction.h"
-#include "run_options.h"
 #include "geometry/dense_stereo.h"
+#include "io/video_reader.h"
+#include "merge_options.h"
 #include "mesh/preview.h"
 #include "mesh/reef_metrics.h"
+#include "reconstruct/pair_reconstruction.h"
+#include "run_options.h"
 #include "select/pair_selector.h"
 #include "sfm/map_builder.h"
 #include "sync/sync.h"
@@ -40,6 +40,8 @@ struct Config {
   MetricsOptions metrics;
   // The shaded top view of the mesh with the camera track (preview.png).
   PreviewOptions preview;
+  // Joining segment runs of one dive (reefmesh merge).
+  MergeOptions merge;
 
   Status Check() const;
   template <typename V>
@@ -53,6 +55,7 @@ struct Config {
     v("map", map);
     v("metrics", metrics);
     v("preview", preview);
+    v("merge", merge);
   }
 };
 

@@ -1,14 +1,23 @@
 #include "dive_source.h"
 
 #include <algorithm>
+#include <cmath>
 
 namespace reefmesh {
+namespace {
+
+// Extra right frames decoded before a segment's first pair, so that a sync offset that drifts
+// by a frame or two within the segment still finds its partner frames.
+constexpr int kRightSeekMarginFrames = 3;
+
+}  // namespace
 
 DiveSource::DiveSource(const std::vector<std::string>& left_chapters,
                        const std::vector<std::string>& right_chapters,
-                       const StereoCalibration& calibration, const VideoReaderOptions& video_options,
-                       const SyncOptions& sync_options, const SelectOptions& select_options)
-    : select_options_(select_options), selector_(select_options) {
+                       const StereoCalibration& calibration,
+                       const VideoReaderOptions& video_options, const SyncOptions& sync_options,
+                       const SelectOptions& select_options, const TimeSpan& span)
+    : span_(span), select_options_(select_options), selector_(select_options) {
   left_ = std::make_unique<VideoReader>(left_chapters, video_options);
   right_ = std::make_unique<VideoReader>(right_chapters, video_options);
   const VideoInfo& l = left_->info();
@@ -27,12 +36,28 @@ DiveSource::DiveSource(const std::vector<std::string>& left_chapters,
                      std::to_string(l.fps) + " fps, " + right_chapters.front() + " " +
                      std::to_string(r.fps) + " fps");
   }
-  sync_ = SynchroniseDive(left_chapters, right_chapters, calibration, sync_options);
+  sync_ = SynchroniseDive(left_chapters, right_chapters, calibration, sync_options, span_);
+  if (span_.start_s > 0) {
+    left_seek_ = left_->Seek(span_.start_s);
+    // Right frame j shows left frame j + offset: the right stream starts offset frames earlier
+    // (kRightSeekMarginFrames more, for drift within the span; DecodeOne skips the extra frames).
+    const double frame_s = 1.0 / l.fps;
+    const int offset = OffsetAt(sync_, span_.start_s);
+    right_seek_ =
+        right_->Seek(std::max(0.0, span_.start_s - (offset + kRightSeekMarginFrames) * frame_s));
+  }
+}
+
+double DiveSource::span_duration_s() const {
+  const double end_s =
+      left_->info().duration_s > 0 ? std::min(span_.end_s, left_->info().duration_s) : span_.end_s;
+  return std::isfinite(end_s) ? std::max(0.0, end_s - std::max(0.0, span_.start_s)) : 0.0;
 }
 
 bool DiveSource::DecodeOne() {
   VideoFrame left;
   if (!left_->Read(&left)) return false;
+  if (left.time_s >= span_.end_s - kSeekTimeTolerance_s) return false;  // the segment's end
   ++frames_decoded_;
   decoded_time_s_ = left.time_s;
   // Right frame j shows the instant of left frame j + offset, so left frame i pairs with

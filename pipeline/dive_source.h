@@ -34,10 +34,13 @@ class DiveSource {
  public:
   // Opens both videos (InputError for unreadable files, different frame rates, or a size
   // different from the calibration's), synchronises them (or uses sync.method fixed).
+  // With a span (one segment of a dive), sync uses that span only, both readers seek to its
+  // start (VideoReader::Seek) and decoding stops at its end; frame indices and times stay those
+  // of the whole dive. The selector starts afresh at the span's first frame.
   DiveSource(const std::vector<std::string>& left_chapters,
              const std::vector<std::string>& right_chapters, const StereoCalibration& calibration,
              const VideoReaderOptions& video_options, const SyncOptions& sync_options,
-             const SelectOptions& select_options);
+             const SelectOptions& select_options, const TimeSpan& span = {});
 
   // The next selected pair, or nullopt at the end of the dive.
   std::optional<StereoPairItem> Next();
@@ -48,6 +51,12 @@ class DiveSource {
   const SelectStats& select_stats() const { return selector_.stats(); }
   double decoded_time_s() const { return decoded_time_s_; }  // left time decoded so far
   int64_t frames_decoded() const { return frames_decoded_; }
+  const TimeSpan& span() const { return span_; }
+  // How each reader reached the span's start (kNone for a whole dive).
+  SeekMethod left_seek() const { return left_seek_; }
+  SeekMethod right_seek() const { return right_seek_; }
+  // Left video time this source covers: the span, clipped to the video's duration.
+  double span_duration_s() const;
 
  private:
   struct BufferedFrame {
@@ -59,6 +68,8 @@ class DiveSource {
   void Emit(const std::vector<Selection>& selections);
 
   std::unique_ptr<VideoReader> left_, right_;
+  TimeSpan span_;
+  SeekMethod left_seek_ = SeekMethod::kNone, right_seek_ = SeekMethod::kNone;
   SyncResult sync_;
   SelectOptions select_options_;
   PairSelector selector_;

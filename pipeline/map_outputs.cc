@@ -118,36 +118,27 @@ void WriteMapSnapshot(const std::string& dir, const MapSegment& segment) {
   WriteTrajectory((fs::path(dir) / "trajectory.txt").string(), Trajectory(segment));
 }
 
-nlohmann::json WriteMapOutputs(const std::string& dir_string, const MapSegment& segment,
-                               const StereoCalibration& calibration, const Config& config) {
+nlohmann::json WriteMapProducts(const std::string& dir_string, const MapProducts& products,
+                                const Config& config) {
   const fs::path dir(dir_string);
   nlohmann::json summary;
-  if (segment.pairs.empty() || !segment.surface) return summary;
-  const FusedMesh mesh = segment.surface->Mesh();
+  const FusedMesh& mesh = products.mesh;
   WriteMesh(dir, mesh);
-  std::vector<PlyVertex> points;
-  points.reserve(segment.points.size());
-  for (const MapPoint& p : segment.points) {
-    points.push_back({static_cast<float>(p.point_in_world.x()), static_cast<float>(p.point_in_world.y()),
-                      static_cast<float>(p.point_in_world.z()), p.color[2], p.color[1], p.color[0],
-                      static_cast<float>(p.error_px)});
-  }
-  WritePointsPly((dir / "points.ply").string(), points);
-  WriteTrajectory((dir / "trajectory.txt").string(), Trajectory(segment));
-  WriteColmap(dir / "colmap", segment, calibration);
+  WritePointsPly((dir / "points.ply").string(), products.points);
+  WriteTrajectory((dir / "trajectory.txt").string(), products.trajectory);
 
   std::vector<Eigen::Vector3d> track;
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), cameras = Eigen::Vector3d::Zero();
-  for (const MapPair& p : segment.pairs) {
-    track.push_back(p.world_from_left.translation());
+  for (const TrajectoryPose& p : products.trajectory) {
+    track.emplace_back(p.recon_from_left(0, 3), p.recon_from_left(1, 3), p.recon_from_left(2, 3));
     cameras += track.back();
   }
-  cameras /= static_cast<double>(track.size());
-  summary["pairs"] = segment.pairs.size();
-  summary["landmarks"] = segment.points.size();
+  if (!track.empty()) cameras /= static_cast<double>(track.size());
+  summary["pairs"] = products.trajectory.size();
+  summary["landmarks"] = products.points.size();
   summary["mesh_vertices"] = mesh.vertices.size();
   summary["mesh_faces"] = mesh.faces.size();
-  const FusionStats fusion = segment.surface->Stats();
+  const FusionStats& fusion = products.fusion;
   summary["fusion"] = {{"samples_accepted", fusion.samples_accepted},
                        {"samples_rejected", fusion.samples_rejected},
                        {"cells", fusion.cells},
@@ -165,6 +156,25 @@ nlohmann::json WriteMapOutputs(const std::string& dir_string, const MapSegment& 
     WriteImage((dir / "preview.png").string(),
                RenderPreview(mesh.vertices, mesh.faces, plane, track, config.preview));
   }
+  return summary;
+}
+
+nlohmann::json WriteMapOutputs(const std::string& dir_string, const MapSegment& segment,
+                               const StereoCalibration& calibration, const Config& config) {
+  if (segment.pairs.empty() || !segment.surface) return nlohmann::json();
+  MapProducts products;
+  products.mesh = segment.surface->Mesh();
+  products.points.reserve(segment.points.size());
+  for (const MapPoint& p : segment.points) {
+    products.points.push_back({static_cast<float>(p.point_in_world.x()),
+                               static_cast<float>(p.point_in_world.y()),
+                               static_cast<float>(p.point_in_world.z()), p.color[2], p.color[1],
+                               p.color[0], static_cast<float>(p.error_px)});
+  }
+  products.trajectory = Trajectory(segment);
+  products.fusion = segment.surface->Stats();
+  nlohmann::json summary = WriteMapProducts(dir_string, products, config);
+  WriteColmap(fs::path(dir_string) / "colmap", segment, calibration);
   return summary;
 }
 

@@ -1,22 +1,22 @@
 #include "run_command.h"
 
+#include <spdlog/sinks/basic_file_sink.h>
+#include <spdlog/spdlog.h>
 #include <sys/resource.h>
+#include <tbb/flow_graph.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <sstream>
-
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
-#include <spdlog/sinks/basic_file_sink.h>
-#include <spdlog/spdlog.h>
-#include <tbb/flow_graph.h>
-#include <tbb/task_arena.h>
+#include <sstream>
 
 #include "dive_source.h"
 #include "geometry/dense_stereo.h"
@@ -194,6 +194,39 @@ void EnsureDir(const fs::path& dir) {
   if (ec) throw ProcessingError("cannot create folder " + dir.string() + ": " + ec.message());
 }
 
+// The left video time a run covers: the whole dive, or a segment with its overlap.
+TimeSpan CoveredSpan(const RunCommandArgs& args, const Config& config) {
+  if (!args.segment) return {};
+  return {args.segment->start_s, args.segment->end_s + config.run.segment_overlap_s};
+}
+
+const char* SeekMethodName(SeekMethod m) {
+  switch (m) {
+    case SeekMethod::kNone:
+      return "none";
+    case SeekMethod::kKeyframe:
+      return "keyframe";
+    case SeekMethod::kDecode:
+      return "decode";
+  }
+  return "?";
+}
+
+// run.json's record of a segment run (null for a whole dive), which `reefmesh merge` reads.
+nlohmann::json SegmentJson(const RunCommandArgs& args, const Config& config,
+                           const DiveSource& source) {
+  if (!args.segment) return nullptr;
+  const auto finite_or_null = [](double x) {
+    return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr);
+  };
+  return {{"start_s", args.segment->start_s},
+          {"end_s", finite_or_null(args.segment->end_s)},
+          {"overlap_s", config.run.segment_overlap_s},
+          {"covered_until_s", finite_or_null(source.span().end_s)},
+          {"left_seek", SeekMethodName(source.left_seek())},
+          {"right_seek", SeekMethodName(source.right_seek())}};
+}
+
 std::shared_ptr<spdlog::logger> OpenRunLog(const std::string& out_dir) {
   auto file = std::make_shared<spdlog::sinks::basic_file_sink_mt>((fs::path(out_dir) / "run.log").string());
   auto log = std::make_shared<spdlog::logger>("run", file);
@@ -204,6 +237,33 @@ std::shared_ptr<spdlog::logger> OpenRunLog(const std::string& out_dir) {
 
 }  // namespace
 
+TimeSpan ParseSegmentSpec(const std::string& text) {
+  const size_t colon = text.find(':');
+  const auto fail = [&](const std::string& why) {
+    return InputError("--segment " + text + ": " + why +
+                      " (expected START:END or START:, seconds)");
+  };
+  if (colon == std::string::npos) throw fail("no ':'");
+  const auto number = [&](const std::string& part) {
+    size_t used = 0;
+    double x = 0;
+    try {
+      x = std::stod(part, &used);
+    } catch (const std::exception&) {
+      throw fail("'" + part + "' is not a number");
+    }
+    if (used != part.size() || !std::isfinite(x)) throw fail("'" + part + "' is not a number");
+    return x;
+  };
+  TimeSpan span;
+  span.start_s = number(text.substr(0, colon));
+  const std::string end = text.substr(colon + 1);
+  if (!end.empty()) span.end_s = number(end);
+  if (span.start_s < 0) throw fail("START must be >= 0");
+  if (span.end_s <= span.start_s) throw fail("END must be greater than START");
+  return span;
+}
+
 void InstallInterruptHandlers() {
   std::signal(SIGINT, OnInterruptSignal);
   std::signal(SIGTERM, OnInterruptSignal);
@@ -212,12 +272,21 @@ void InstallInterruptHandlers() {
 RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   const auto wall_start = std::chrono::steady_clock::now();
   const StereoCalibration calib = ReadStereoCalibration(args.calib_path);
+  const TimeSpan covered = CoveredSpan(args, config);
   DiveSource source(args.left_chapters, args.right_chapters, calib, config.video, config.sync,
-                    config.select);
+                    config.select, covered);
   EnsureDir(fs::path(args.out_dir) / "pairs");
   auto log = OpenRunLog(args.out_dir);
   log->info("reefmesh {} run: left {} right {} calib {}", kVersion, args.left_chapters.front(),
             args.right_chapters.front(), args.calib_path);
+  if (args.segment) {
+    log->info("segment: {}", SegmentJson(args, config, source).dump());
+    spdlog::info(
+        "segment {:.3f} s to {} (+{} s overlap); left reader seek: {}, right: {}", covered.start_s,
+        std::isfinite(args.segment->end_s) ? std::to_string(args.segment->end_s) + " s" : "the end",
+        config.run.segment_overlap_s, SeekMethodName(source.left_seek()),
+        SeekMethodName(source.right_seek()));
+  }
   log->info("sync: {}", source.sync().ToJson().dump());
   spdlog::info("sync: right camera offset {} frames ({}), confidence {:.2f}", source.sync().offset_frames,
                EnumToString(source.sync().method), source.sync().confidence);
@@ -229,7 +298,9 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   double map_register_ms = 0, map_bundle_ms = 0, map_fusion_ms = 0, dense_ms = 0;
   std::map<std::string, int64_t> registration_counts;
   const double duration_s = source.left_info().duration_s;
-  ProgressReporter progress(duration_s, config.run.progress_interval_s);
+  const double span_start_s = std::max(0.0, covered.start_s);
+  ProgressReporter progress(args.segment ? source.span_duration_s() : duration_s,
+                            config.run.progress_interval_s);
   std::vector<nlohmann::json> rows;
   std::map<std::string, int64_t> status_counts;
   PairTimings total_time;
@@ -310,8 +381,9 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
                     o.row["left_frame"].get<int64_t>(), o.row["right_frame"].get<int64_t>(),
                     o.row["status"].get<std::string>(), o.row["points"].get<int64_t>(),
                     o.resumed ? ", resumed" : "");
-          progress.Update(o.row["left_time_s"].get<double>(),
-                          std::to_string(rows.size()) + " pairs, " + std::to_string(total_points) + " points");
+          progress.Update(
+              o.row["left_time_s"].get<double>() - span_start_s,
+              std::to_string(rows.size()) + " pairs, " + std::to_string(total_points) + " points");
           return tbb::flow::continue_msg();
         });
     tbb::flow::make_edge(input, limiter);
@@ -363,6 +435,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
                   {"left_has_audio", source.left_info().has_audio},
                   {"right_has_audio", source.right_info().has_audio}};
   run["sync"] = source.sync().ToJson();
+  run["segment"] = SegmentJson(args, config, source);
   run["selection"] = source.select_stats().ToJson();
   run["counts"] = {{"pairs", rows.size()}, {"resumed_pairs", resumed}, {"points", total_points},
                    {"by_status", status_counts}};
@@ -378,7 +451,8 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
                 {"world_frame", "left camera of the first selected pair (segment 0), OpenCV axes, metres"}};
   run["wall_s"] = wall_s;
   run["threads"] = threads;
-  run["real_time_factor"] = wall_s > 0 ? source.decoded_time_s() / wall_s : 0.0;
+  const double decoded_s = std::max(0.0, source.decoded_time_s() - span_start_s);
+  run["real_time_factor"] = wall_s > 0 ? decoded_s / wall_s : 0.0;
   run["peak_rss_mb"] = PeakRssMb();
   run["options"] = ConfigToJson(config);
   WriteTextAtomically((fs::path(args.out_dir) / "run.json").string(), run.dump(2) + "\n");
@@ -394,7 +468,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
 void ExtractPairs(const RunCommandArgs& args, const Config& config, bool rectified) {
   const StereoCalibration calib = ReadStereoCalibration(args.calib_path);
   DiveSource source(args.left_chapters, args.right_chapters, calib, config.video, config.sync,
-                    config.select);
+                    config.select, CoveredSpan(args, config));
   EnsureDir(fs::path(args.out_dir) / "pairs");
   cv::Mat map_lx, map_ly, map_rx, map_ry;
   if (rectified) {

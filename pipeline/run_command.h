@@ -10,10 +10,12 @@
 // A pair whose reconstruction fails travels on with its status; an exception cancels the graph
 // and is rethrown from wait_for_all. Finished pairs are never recomputed on a rerun.
 
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "config.h"
+#include "io/video_reader.h"
 
 namespace reefmesh {
 
@@ -22,7 +24,14 @@ struct RunCommandArgs {
   std::vector<std::string> right_chapters;  // right video
   std::string calib_path;                   // stereo calibration
   std::string out_dir;                      // output folder
+  // --segment START:END, seconds on the left video's clock (end infinite: to the end of the
+  // dive); the run covers [START, END + run.segment_overlap_s). Unset: the whole dive.
+  std::optional<TimeSpan> segment;
 };
+
+// Parses a --segment value "START:END" or "START:" (seconds, START >= 0, END > START).
+// InputError otherwise.
+TimeSpan ParseSegmentSpec(const std::string& text);
 
 enum class RunStatus { kComplete, kInterrupted };
 

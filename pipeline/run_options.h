@@ -18,12 +18,17 @@ struct RunOptions {
   // Write the map's mesh, points and trajectory every this many pairs (0: at the end only), so
   // that a user can look at the map mid-dive.
   int snapshot_every_pairs = 10;
+  // A segment run (--segment START:END) also covers this many seconds after END, so that
+  // consecutive segments share a stretch of the dive from which `reefmesh merge` registers one to
+  // the other: at 0.4 m/s and 2 m altitude, 5 s is about one image footprint of travel.
+  double segment_overlap_s = 5.0;
 
   Status Check() const {
     return FirstError({CheckRange("threads", threads, 0, 1024),
                        CheckRange("max_pairs_in_flight", max_pairs_in_flight, 1, 1024),
                        CheckPositive("progress_interval_s", progress_interval_s),
-                       CheckAtLeast("snapshot_every_pairs", snapshot_every_pairs, 0)});
+                       CheckAtLeast("snapshot_every_pairs", snapshot_every_pairs, 0),
+                       CheckAtLeast("segment_overlap_s", segment_overlap_s, 0.0)});
   }
   template <typename V>
   void Visit(V& v) {
@@ -32,6 +37,7 @@ struct RunOptions {
     v("progress_interval_s", progress_interval_s);
     v("write_pair_points", write_pair_points);
     v("snapshot_every_pairs", snapshot_every_pairs);
+    v("segment_overlap_s", segment_overlap_s);
   }
 };
 

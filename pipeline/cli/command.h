@@ -44,5 +44,6 @@ Command RegisterExtractCommand(CLI::App& app);
 Command RegisterCalibrateCommand(CLI::App& app);
 Command RegisterStudyCommand(CLI::App& app);
 Command RegisterBatchCommand(CLI::App& app);
+Command RegisterMergeCommand(CLI::App& app);
 
 }  // namespace reefmesh

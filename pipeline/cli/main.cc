@@ -42,6 +42,7 @@ int Main(int argc, char** argv) {
   commands.push_back(RegisterCalibrateCommand(app));
   commands.push_back(RegisterStudyCommand(app));
   commands.push_back(RegisterBatchCommand(app));
+  commands.push_back(RegisterMergeCommand(app));
 
   try {
     app.parse(argc, argv);

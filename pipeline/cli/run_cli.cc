@@ -9,7 +9,7 @@ namespace {
 
 struct DiveFlags {
   ConfigFlags config;
-  std::string left, right, calib, out, threads, offset;
+  std::string left, right, calib, out, threads, offset, segment, segment_overlap;
   bool rectified = false;
   bool resume = false;
 
@@ -27,14 +27,24 @@ struct DiveFlags {
                     "Right camera offset in frames (right frame j = left frame j + N); skips "
                     "automatic sync")
         ->check(CLI::Number);
+    cmd->add_option("--segment", segment,
+                    "Only this part of the dive, START:END in seconds on the left video's clock "
+                    "(START: = to the end), plus --segment-overlap seconds after END; frame "
+                    "indices stay those of the whole dive. Join the parts with reefmesh merge");
+    cmd->add_option("--segment-overlap", segment_overlap,
+                    "Seconds a segment runs on past END (run.segment_overlap_s)")
+        ->check(CLI::NonNegativeNumber);
     config.Add(cmd);
   }
   RunCommandArgs Args() const {
-    return {ParseChapterList(left), ParseChapterList(right), calib, out};
+    RunCommandArgs args{ParseChapterList(left), ParseChapterList(right), calib, out, std::nullopt};
+    if (!segment.empty()) args.segment = ParseSegmentSpec(segment);
+    return args;
   }
   Config LoadWithFlags(const CLI::App* cmd) const {
     std::vector<std::string> sets = config.overrides;
     AddFlagOverride(cmd, "--threads", "run.threads", threads, sets);
+    AddFlagOverride(cmd, "--segment-overlap", "run.segment_overlap_s", segment_overlap, sets);
     if (cmd->count("--offset") > 0) {
       sets.push_back("sync.method=fixed");
       sets.push_back("sync.fixed_offset_frames=" + offset);

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
 extern "C" {
@@ -21,6 +22,11 @@ namespace {
 
 // Relative difference of the average frame rates above which two chapters are not one stream.
 constexpr double kFrameRateTolerance = 1e-3;
+
+// When the keyframe a seek lands on shows a later instant than the requested start (the
+// demuxer's index may hold decode times, earlier than presentation times with B-frames), the
+// seek is repeated this many frames earlier, then twice as many, and so on.
+constexpr int64_t kSeekRetryFrames = 4;
 
 std::string AvErrorText(int code) {
   char buffer[AV_ERROR_MAX_STRING_SIZE] = {};
@@ -108,6 +114,42 @@ std::string Trim(const std::string& s) {
   return s.substr(begin, end - begin + 1);
 }
 
+// What the demuxer's sample index of one chapter's video stream says about its frames.
+struct ChapterIndex {
+  int64_t frames = 0;       // frames in the index; 0 when it does not list every frame
+  int64_t frame_ticks = 0;  // the one step between consecutive entries, 0 if the steps differ
+  int64_t start_pts = AV_NOPTS_VALUE;
+  double time_base_s = 0;
+  double end_s = 0;  // chapter-relative end of the last frame, computed as Read computes it
+
+  bool constant_rate() const { return frames > 0 && frame_ticks > 0; }
+};
+
+// MP4/MOV index every sample (in decode order, decode times): all steps equal means a constant
+// frame rate, and then a frame's index is its PTS over the step. Other containers index only
+// keyframes (or nothing): not proven.
+ChapterIndex IndexOf(AVStream* stream) {
+  ChapterIndex c;
+  c.time_base_s = av_q2d(stream->time_base);
+  c.start_pts = stream->start_time;
+  const int entries = avformat_index_get_entries_count(stream);
+  if (entries < 2 || stream->nb_frames != entries) return c;
+  std::vector<int64_t> times;
+  times.reserve(entries);
+  for (int i = 0; i < entries; ++i) times.push_back(avformat_index_get_entry(stream, i)->timestamp);
+  std::sort(times.begin(), times.end());
+  const int64_t step = times[1] - times[0];
+  if (step <= 0) return c;
+  for (int i = 2; i < entries; ++i) {
+    if (times[i] - times[i - 1] != step) return c;
+  }
+  c.frames = entries;
+  c.frame_ticks = step;
+  // Read: end = (last PTS - start PTS) * time base + the last frame's duration.
+  c.end_s = static_cast<double>((entries - 1) * step) * c.time_base_s + step * c.time_base_s;
+  return c;
+}
+
 }  // namespace
 
 struct VideoReader::Impl {
@@ -132,6 +174,13 @@ struct VideoReader::Impl {
   FramePtr frame{av_frame_alloc()};
   std::unique_ptr<SwsContext, SwsDeleter> sws;
 
+  std::vector<ChapterIndex> chapter_index;  // per chapter, from the constructor
+  // After a keyframe seek, indices come from the PTS (chapter_first_index + PTS / frame_ticks)
+  // until the chapter ends.
+  bool index_from_pts = false;
+  int64_t chapter_first_index = 0;
+  std::optional<VideoFrame> pending;  // the frame a seek stopped at, returned by the next Read
+
   void OpenChapter(size_t k) {
     format = OpenMedia(paths[k]);
     stream_index = av_find_best_stream(format.get(), AVMEDIA_TYPE_VIDEO, -1, -1, nullptr, 0);
@@ -143,12 +192,26 @@ struct VideoReader::Impl {
     last_pts = AV_NOPTS_VALUE;
     chapter_end_s = 0;
     draining = false;
+    chapter_first_index = next_index;
+    index_from_pts = false;
   }
 
   void CloseChapter() {
     chapter_offset_s += chapter_end_s;
     decoder.reset();
     format.reset();
+    index_from_pts = false;
+  }
+
+  // Back to the state of a new reader.
+  void Restart() {
+    decoder.reset();
+    format.reset();
+    next_chapter = 0;
+    chapter_offset_s = 0;
+    next_index = 0;
+    index_from_pts = false;
+    pending.reset();
   }
 
   void ToBgr(const AVFrame* f, cv::Mat* out) {
@@ -162,7 +225,8 @@ struct VideoReader::Impl {
     sws_scale(sws.get(), f->data, f->linesize, 0, f->height, dst, dst_stride);
   }
 
-  bool Read(VideoFrame* out) {
+  // Decodes the next frame into `frame` (the caller converts and unrefs it); false at the end.
+  bool DecodeNext(int64_t* index, double* time_s) {
     while (true) {
       if (!decoder) {
         if (next_chapter >= paths.size()) return false;
@@ -170,6 +234,7 @@ struct VideoReader::Impl {
       }
       int rc = avcodec_receive_frame(decoder.get(), frame.get());
       if (rc == 0) {
+        ++info.frames_decoded;
         int64_t pts = frame->best_effort_timestamp;
         if (pts == AV_NOPTS_VALUE) pts = frame->pts;
         if (start_pts == AV_NOPTS_VALUE) start_pts = pts;
@@ -178,10 +243,15 @@ struct VideoReader::Impl {
             frame->pkt_duration > 0 ? frame->pkt_duration * time_base_s : nominal_frame_s;
         chapter_end_s = std::max(chapter_end_s, rel_s + duration_s);
         last_pts = pts;
-        out->index = next_index++;
-        out->time_s = chapter_offset_s + rel_s;
-        ToBgr(frame.get(), &out->image);
-        av_frame_unref(frame.get());
+        const int64_t ticks = chapter_index[next_chapter - 1].frame_ticks;
+        if (index_from_pts && pts != AV_NOPTS_VALUE && ticks > 0) {
+          *index = chapter_first_index +
+                   std::llround(static_cast<double>(pts - start_pts) / static_cast<double>(ticks));
+          next_index = *index + 1;
+        } else {
+          *index = next_index++;
+        }
+        *time_s = chapter_offset_s + rel_s;
         return true;
       }
       if (rc == AVERROR_EOF) {
@@ -204,19 +274,127 @@ struct VideoReader::Impl {
         draining = true;
         continue;
       }
-      if (packet->stream_index != stream_index) {
-        av_packet_unref(packet.get());
-        continue;
-      }
-      if (packet->flags & AV_PKT_FLAG_CORRUPT) {  // e.g. cut short by truncation
-        ++info.corrupt_packets;
-        av_packet_unref(packet.get());
-        continue;
-      }
-      rc = avcodec_send_packet(decoder.get(), packet.get());
-      av_packet_unref(packet.get());
-      if (rc < 0 && rc != AVERROR(EAGAIN)) ++info.corrupt_packets;
+      SendPacket();
     }
+  }
+
+  // Sends the packet just read to the decoder if it is a sound packet of the video stream.
+  void SendPacket() {
+    if (packet->stream_index != stream_index) {
+      av_packet_unref(packet.get());
+      return;
+    }
+    if (packet->flags & AV_PKT_FLAG_CORRUPT) {  // e.g. cut short by truncation
+      ++info.corrupt_packets;
+      av_packet_unref(packet.get());
+      return;
+    }
+    const int rc = avcodec_send_packet(decoder.get(), packet.get());
+    av_packet_unref(packet.get());
+    if (rc < 0 && rc != AVERROR(EAGAIN)) ++info.corrupt_packets;
+  }
+
+  bool Read(VideoFrame* out) {
+    if (pending) {
+      *out = std::move(*pending);
+      pending.reset();
+      return true;
+    }
+    if (!DecodeNext(&out->index, &out->time_s)) return false;
+    ToBgr(frame.get(), &out->image);
+    av_frame_unref(frame.get());
+    return true;
+  }
+
+  // Positions chapter k's demuxer at the keyframe before chapter-relative time rel_s and feeds
+  // that keyframe to the decoder. Returns false when decoding must start at the chapter's start
+  // instead (a start before the first keyframe, or a failed seek; the chapter is then reopened).
+  bool SeekInChapter(size_t k, double rel_s) {
+    const ChapterIndex& c = chapter_index[k];
+    const int64_t start = c.start_pts == AV_NOPTS_VALUE ? 0 : c.start_pts;
+    int64_t back_ticks = 0;
+    while (true) {
+      const int64_t target =
+          start + static_cast<int64_t>(std::floor(rel_s / c.time_base_s)) - back_ticks;
+      if (target <= start ||
+          av_seek_frame(format.get(), stream_index, target, AVSEEK_FLAG_BACKWARD) < 0) {
+        return false;
+      }
+      avcodec_flush_buffers(decoder.get());
+      draining = false;
+      // The first video packet after the seek is the keyframe decoding restarts from.
+      bool found = false;
+      while (av_read_frame(format.get(), packet.get()) >= 0) {
+        if (packet->stream_index == stream_index) {
+          found = true;
+          break;
+        }
+        av_packet_unref(packet.get());
+      }
+      if (!found) return false;
+      const int64_t keyframe_pts = packet->pts != AV_NOPTS_VALUE ? packet->pts : packet->dts;
+      if (keyframe_pts != AV_NOPTS_VALUE &&
+          (keyframe_pts - start) * c.time_base_s > rel_s + kSeekTimeTolerance_s) {
+        // It shows a later instant than the start: frames in between would be missing.
+        av_packet_unref(packet.get());
+        back_ticks = std::max(2 * back_ticks, kSeekRetryFrames * c.frame_ticks);
+        continue;
+      }
+      SendPacket();
+      return true;
+    }
+  }
+
+  SeekMethod Seek(double start_s) {
+    Restart();
+    if (start_s <= kSeekTimeTolerance_s) return SeekMethod::kNone;
+    // The chapter holding start_s, with its first index and start time, from the indices.
+    size_t k = 0;
+    int64_t first_index = 0;
+    double offset_s = 0;
+    bool proven = true;
+    for (; k < paths.size(); ++k) {
+      const ChapterIndex& c = chapter_index[k];
+      if (!c.constant_rate()) {
+        proven = false;
+        break;
+      }
+      if (start_s < offset_s + c.end_s - kSeekTimeTolerance_s || k + 1 == paths.size()) break;
+      offset_s += c.end_s;
+      first_index += c.frames;
+    }
+    SeekMethod method = SeekMethod::kDecode;
+    if (proven) {
+      method = SeekMethod::kKeyframe;
+      next_chapter = k;
+      next_index = first_index;
+      chapter_offset_s = offset_s;
+      OpenChapter(next_chapter++);
+      if (SeekInChapter(k, start_s - offset_s)) {
+        index_from_pts = true;
+      } else {
+        decoder.reset();
+        format.reset();
+        next_chapter = k;
+        OpenChapter(next_chapter++);
+      }
+    }
+    // Decode forward, dropping the frames before the start (not converted: that is the cost).
+    int64_t index = 0;
+    double time_s = 0;
+    while (DecodeNext(&index, &time_s)) {
+      if (time_s >= start_s - kSeekTimeTolerance_s) {
+        VideoFrame f;
+        f.index = index;
+        f.time_s = time_s;
+        ToBgr(frame.get(), &f.image);
+        av_frame_unref(frame.get());
+        pending = std::move(f);
+        break;
+      }
+      av_frame_unref(frame.get());
+    }
+    return method;
   }
 };
 
@@ -235,7 +413,8 @@ VideoReader::VideoReader(const std::vector<std::string>& chapter_paths,
     FormatPtr format = OpenMedia(path);
     const int vs = av_find_best_stream(format.get(), AVMEDIA_TYPE_VIDEO, -1, -1, nullptr, 0);
     if (vs < 0) throw InputError(path + ": no video stream");
-    const AVStream* stream = format->streams[vs];
+    AVStream* stream = format->streams[vs];
+    impl_->chapter_index.push_back(IndexOf(stream));
     const int width = stream->codecpar->width, height = stream->codecpar->height;
     AVRational rate = stream->avg_frame_rate;
     if (rate.num <= 0 || rate.den <= 0) rate = stream->r_frame_rate;
@@ -265,6 +444,8 @@ VideoReader::VideoReader(const std::vector<std::string>& chapter_paths,
     }
   }
   if (!info.has_audio) info.audio_sample_rate = 0;
+  info.constant_rate_index = std::all_of(impl_->chapter_index.begin(), impl_->chapter_index.end(),
+                                         [](const ChapterIndex& c) { return c.constant_rate(); });
   impl_->nominal_frame_s = info.fps > 0 ? 1.0 / info.fps : 0;
 }
 
@@ -273,6 +454,8 @@ VideoReader::~VideoReader() = default;
 const VideoInfo& VideoReader::info() const { return impl_->info; }
 
 bool VideoReader::Read(VideoFrame* frame) { return impl_->Read(frame); }
+
+SeekMethod VideoReader::Seek(double start_s) { return impl_->Seek(start_s); }
 
 std::vector<std::string> ParseChapterList(const std::string& spec) {
   std::vector<std::string> paths;
@@ -370,6 +553,120 @@ std::vector<float> ReadAudioMono(const std::vector<std::string>& chapter_paths, 
       av_packet_unref(packet.get());
     }
     convert(nullptr, 0);  // flush the resampler's delay
+  }
+  return samples;
+}
+
+std::vector<float> ReadAudioMonoSpan(const std::vector<std::string>& chapter_paths, int sample_rate,
+                                     const TimeSpan& span) {
+  if (span.whole()) return ReadAudioMono(chapter_paths, sample_rate);
+  if (sample_rate <= 0) {
+    throw InputError("audio sample_rate = " + std::to_string(sample_rate) + ": must be > 0");
+  }
+  std::vector<FormatPtr> formats;
+  for (const std::string& path : chapter_paths) {
+    formats.push_back(OpenMedia(path));
+    if (av_find_best_stream(formats.back().get(), AVMEDIA_TYPE_AUDIO, -1, -1, nullptr, 0) < 0) {
+      return {};
+    }
+  }
+  // Output sample n of the whole track is the instant n / sample_rate; the span keeps [first, end).
+  const int64_t first = std::llround(std::max(0.0, span.start_s) * sample_rate);
+  const int64_t end = std::isfinite(span.end_s) ? std::llround(span.end_s * sample_rate)
+                                                : std::numeric_limits<int64_t>::max();
+  std::vector<float> samples;
+  PacketPtr packet(av_packet_alloc());
+  FramePtr frame(av_frame_alloc());
+  double chapter_start_s = 0;
+  for (size_t k = 0; k < formats.size(); ++k) {
+    AVFormatContext* format = formats[k].get();
+    const std::string& path = chapter_paths[k];
+    const int as = av_find_best_stream(format, AVMEDIA_TYPE_AUDIO, -1, -1, nullptr, 0);
+    AVStream* stream = format->streams[as];
+    const double chapter_end_s = chapter_start_s + HeaderDuration(format, stream);
+    if (chapter_end_s <= span.start_s) {
+      chapter_start_s = chapter_end_s;
+      continue;
+    }
+    if (chapter_start_s >= span.end_s) break;
+    const double time_base_s = av_q2d(stream->time_base);
+    const int64_t start_pts = stream->start_time == AV_NOPTS_VALUE ? 0 : stream->start_time;
+    CodecPtr decoder = OpenDecoder(path, stream, 1);
+    const double rel_start_s = span.start_s - chapter_start_s;
+    if (rel_start_s > 0) {
+      const int64_t target =
+          start_pts + static_cast<int64_t>(std::floor(rel_start_s / time_base_s));
+      if (av_seek_frame(format, as, target, AVSEEK_FLAG_BACKWARD) >= 0) {
+        avcodec_flush_buffers(decoder.get());
+      }
+    }
+    AVChannelLayout in_layout;
+    if (decoder->ch_layout.order == AV_CHANNEL_ORDER_UNSPEC ||
+        decoder->ch_layout.nb_channels == 0) {
+      av_channel_layout_default(&in_layout, std::max(1, decoder->ch_layout.nb_channels));
+    } else {
+      av_channel_layout_copy(&in_layout, &decoder->ch_layout);
+    }
+    AVChannelLayout mono = AV_CHANNEL_LAYOUT_MONO;
+    SwrContext* raw_swr = nullptr;
+    int rc = swr_alloc_set_opts2(&raw_swr, &mono, AV_SAMPLE_FMT_FLT, sample_rate, &in_layout,
+                                 decoder->sample_fmt, decoder->sample_rate, 0, nullptr);
+    av_channel_layout_uninit(&in_layout);
+    std::unique_ptr<SwrContext, SwrDeleter> swr(raw_swr);
+    if (rc < 0 || swr_init(swr.get()) < 0) {
+      throw InputError(path + ": cannot resample its audio (" + AvErrorText(rc) + ")");
+    }
+    // This chapter's audio from its first decoded frame on, placed by that frame's PTS.
+    std::vector<float> chapter;
+    std::optional<int64_t> chapter_first;  // whole-track sample of chapter[0]
+    auto convert = [&](const uint8_t** in, int in_count) {
+      const int capacity = swr_get_out_samples(swr.get(), in_count);
+      if (capacity <= 0) return;
+      const size_t old_size = chapter.size();
+      chapter.resize(old_size + capacity);
+      uint8_t* out = reinterpret_cast<uint8_t*>(chapter.data() + old_size);
+      const int got = swr_convert(swr.get(), &out, capacity, in, in_count);
+      chapter.resize(old_size + std::max(got, 0));
+    };
+    bool draining = false;
+    while (!chapter_first || *chapter_first + static_cast<int64_t>(chapter.size()) < end) {
+      rc = avcodec_receive_frame(decoder.get(), frame.get());
+      if (rc == 0) {
+        if (!chapter_first) {
+          const int64_t pts = frame->best_effort_timestamp != AV_NOPTS_VALUE
+                                  ? frame->best_effort_timestamp
+                                  : frame->pts;
+          const double t =
+              chapter_start_s + (pts == AV_NOPTS_VALUE ? 0.0 : (pts - start_pts) * time_base_s);
+          chapter_first = std::llround(t * sample_rate);
+        }
+        convert(const_cast<const uint8_t**>(frame->extended_data), frame->nb_samples);
+        av_frame_unref(frame.get());
+        continue;
+      }
+      if (rc == AVERROR_EOF || draining) break;
+      rc = av_read_frame(format, packet.get());
+      if (rc < 0) {
+        avcodec_send_packet(decoder.get(), nullptr);
+        draining = true;
+        continue;
+      }
+      if (packet->stream_index == as && !(packet->flags & AV_PKT_FLAG_CORRUPT)) {
+        avcodec_send_packet(decoder.get(), packet.get());  // a bad packet is skipped
+      }
+      av_packet_unref(packet.get());
+    }
+    convert(nullptr, 0);  // flush the resampler's delay
+    if (chapter_first) {
+      for (size_t i = 0; i < chapter.size(); ++i) {
+        const int64_t n = *chapter_first + static_cast<int64_t>(i);
+        if (n < first || n >= end) continue;
+        const size_t at = static_cast<size_t>(n - first);
+        if (at >= samples.size()) samples.resize(at + 1, 0.0f);  // gaps stay silent
+        samples[at] = chapter[i];
+      }
+    }
+    chapter_start_s = chapter_end_s;
   }
   return samples;
 }

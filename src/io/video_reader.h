@@ -6,7 +6,9 @@
 // their real timestamps). A truncated file (recording cut by a flat battery) ends cleanly after
 // the last complete frame; corrupt packets are skipped and counted, never fatal.
 
+#include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <opencv2/core/mat.hpp>
 #include <string>
@@ -40,7 +42,31 @@ struct VideoInfo {
   bool has_audio = false;  // every chapter has an audio stream
   int audio_sample_rate = 0;
   int64_t corrupt_packets = 0;  // updated as reading proceeds (see VideoReader::info())
+  int64_t frames_decoded = 0;   // so far, including the frames a Seek decoded and dropped
   int chapters = 0;
+  // Every chapter's sample index lists all its frames one duration apart (MP4/MOV at a constant
+  // frame rate): VideoReader::Seek can jump to a keyframe and still number frames exactly.
+  bool constant_rate_index = false;
+};
+
+// A stretch of a video's time line, seconds on the left video's clock; end_s may be infinite.
+struct TimeSpan {
+  double start_s = 0;
+  double end_s = std::numeric_limits<double>::infinity();
+
+  bool whole() const { return start_s <= 0 && !std::isfinite(end_s); }
+};
+
+// Frames whose time is within this of a requested start count as at or after it (PTS times are
+// ticks times a rounded time base, so an exact frame time may come out a hair early).
+inline constexpr double kSeekTimeTolerance_s = 1e-6;
+
+// How VideoReader::Seek reached its position.
+enum class SeekMethod {
+  kNone,      // no seek was needed (the start is at or before the first frame)
+  kKeyframe,  // av_seek_frame to the keyframe before the start, decoded forward from there
+  kDecode,    // decoded from the start of the first chapter: the index does not prove a constant
+              // frame rate (variable frame rate, or a container without a full sample index)
 };
 
 // One decoded frame: BGR8, `time_s` from the PTS (from the start of the first chapter).
@@ -68,6 +94,17 @@ class VideoReader {  // one logical stream over GoPro-style chapter files joined
   // chapter's duration being its last frame's PTS plus that frame's duration).
   bool Read(VideoFrame* frame);
 
+  // Positions the stream so that the next Read() returns the first frame whose time_s is at
+  // least start_s - kSeekTimeTolerance_s, with the index and time_s that sequential decoding from
+  // the first chapter's start gives it (frames before start_s are decoded, not converted, and
+  // dropped). With info().constant_rate_index the reader jumps (av_seek_frame) to the keyframe
+  // before start_s in the chapter that holds it, so the cost is that of the frames from that
+  // keyframe on; a frame's index is then its chapter's first index plus its PTS over the frame
+  // duration (exact for a constant frame rate). Otherwise (variable frame rate: index / fps is
+  // not the index) it decodes from the start, exact but paying for every earlier frame. May be
+  // called at any time; a start past the end leaves nothing to read.
+  SeekMethod Seek(double start_s);
+
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
@@ -83,5 +120,13 @@ std::vector<std::string> ParseChapterList(const std::string& spec);
 // files have no audio (a chapter without audio makes the whole track empty: it could not be
 // placed in time). Chapters joined. InputError for missing/unreadable files or sample_rate <= 0.
 std::vector<float> ReadAudioMono(const std::vector<std::string>& chapter_paths, int sample_rate);
+
+// The audio of `span` only: sample n is the instant span.start_s + n / sample_rate, chapter k's
+// audio starting where the audio streams of chapters < k end (their header durations). Each
+// chapter that holds part of the span is entered by av_seek_frame, so the cost is that of the
+// span. Instants without audio (before a stream's first sample) are zeros; the result ends at
+// span.end_s or at the end of the audio. Empty when the files have no audio, as ReadAudioMono.
+std::vector<float> ReadAudioMonoSpan(const std::vector<std::string>& chapter_paths, int sample_rate,
+                                     const TimeSpan& span);
 
 }  // namespace reefmesh

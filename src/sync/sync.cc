@@ -239,7 +239,8 @@ int EpipolarAgreeing(const Features& left, const Features& right, const StereoRi
 
 SyncResult EstimateVisualSync(const std::vector<std::string>& left_chapters,
                               const std::vector<std::string>& right_chapters,
-                              const StereoCalibration& calibration, const SyncOptions& options) {
+                              const StereoCalibration& calibration, const SyncOptions& options,
+                              const TimeSpan& span) {
   options.Check().WithPrefix("sync.").ThrowIfInvalid();
   const VisualSyncOptions& vo = options.visual;
   const StereoRig rig(calibration);
@@ -258,22 +259,35 @@ SyncResult EstimateVisualSync(const std::vector<std::string>& left_chapters,
   CheckPositive("fps", fps).WithPrefix(FileName(left_chapters) + ": ").ThrowIfInvalid();
   const int max_offset = options.max_offset_frames;
   const int64_t span_frames = int64_t(vo.frames_per_window - 1) * vo.sample_spacing_frames;
-  const double duration_s = left.info().duration_s;
+  // The stretch analysed: the whole dive, or the span (a segment) within it.
+  const double span_start_s = std::max(0.0, span.start_s);
+  const double end_s =
+      left.info().duration_s > 0 ? std::min(left.info().duration_s, span.end_s) : span.end_s;
+  const double duration_s = std::isfinite(end_s) ? end_s - span_start_s : 0.0;
+  const int64_t span_first = std::llround(span_start_s * fps);
 
   SyncResult result;
   result.method = SyncMethod::kVisual;
   VideoFrame left_frame, right_frame;
   bool left_valid = false, right_valid = false;
   std::vector<SyncWindow> windows;
-  for (double start_s : WindowStarts(duration_s, options.window_s, options.window_step_s)) {
+  for (double window_start_s : WindowStarts(duration_s, options.window_s, options.window_step_s)) {
     if (static_cast<int>(windows.size()) >= vo.max_windows) break;
+    const double start_s = span_start_s + window_start_s;
     // Sampled left frames around the window centre; the first far enough in that every
-    // candidate right frame i - offset exists.
+    // candidate right frame i - offset exists. In a span the samples stay inside it (the right
+    // frames may reach max_offset frames beyond: the search range around the span).
     const int64_t centre = std::llround((start_s + 0.5 * options.window_s) * fps);
     int64_t first = std::max<int64_t>(max_offset, centre - span_frames / 2);
     if (duration_s > 0) {
-      const int64_t last_frame = std::llround(duration_s * fps) - 1;
+      const int64_t last_frame = std::llround(end_s * fps) - 1;
       first = std::min(first, std::max<int64_t>(max_offset, last_frame - max_offset - span_frames));
+    }
+    first = std::max(first, span_first);
+    if (span_start_s > 0 && windows.empty()) {
+      // A segment: start decoding near its first window instead of at the dive's start.
+      left.Seek(first / fps);
+      right.Seek(std::max<int64_t>(0, first - 2 * max_offset) / fps);
     }
     std::vector<Features> left_features;
     std::vector<int64_t> left_indices;
@@ -334,7 +348,8 @@ SyncResult EstimateVisualSync(const std::string& left_video, const std::string& 
 
 SyncResult SynchroniseDive(const std::vector<std::string>& left_chapters,
                            const std::vector<std::string>& right_chapters,
-                           const StereoCalibration& calibration, const SyncOptions& options) {
+                           const StereoCalibration& calibration, const SyncOptions& options,
+                           const TimeSpan& span) {
   options.Check().WithPrefix("sync.").ThrowIfInvalid();
   if (options.method == SyncMethod::kFixed) {
     SyncResult result;
@@ -345,7 +360,7 @@ SyncResult SynchroniseDive(const std::vector<std::string>& left_chapters,
     return result;
   }
   if (options.method == SyncMethod::kVisual) {
-    return EstimateVisualSync(left_chapters, right_chapters, calibration, options);
+    return EstimateVisualSync(left_chapters, right_chapters, calibration, options, span);
   }
   const VideoReader left(left_chapters), right(right_chapters);
   std::string missing;
@@ -357,19 +372,24 @@ SyncResult SynchroniseDive(const std::vector<std::string>& left_chapters,
     if (options.method == SyncMethod::kAudio) {
       throw InputError(missing + ": no audio track (sync.method = audio)");
     }
-    SyncResult result = EstimateVisualSync(left_chapters, right_chapters, calibration, options);
+    SyncResult result =
+        EstimateVisualSync(left_chapters, right_chapters, calibration, options, span);
     result.note = "no audio in " + missing + ": visual sync" +
                   (result.note.empty() ? "" : "; " + result.note);
     return result;
   }
-  const std::vector<float> left_audio = ReadAudioMono(left_chapters, options.audio_sample_rate);
-  const std::vector<float> right_audio = ReadAudioMono(right_chapters, options.audio_sample_rate);
+  const std::vector<float> left_audio =
+      ReadAudioMonoSpan(left_chapters, options.audio_sample_rate, span);
+  const std::vector<float> right_audio =
+      ReadAudioMonoSpan(right_chapters, options.audio_sample_rate, span);
   SyncResult audio = EstimateAudioSync(left_audio, right_audio, options.audio_sample_rate,
                                        left.info().fps, options);
+  // Window times of a span's audio count from the span's start.
+  for (SyncWindow& w : audio.windows) w.left_time_s += std::max(0.0, span.start_s);
   if (options.method == SyncMethod::kAudio || audio.confidence >= options.min_audio_confidence) {
     return audio;
   }
-  SyncResult visual = EstimateVisualSync(left_chapters, right_chapters, calibration, options);
+  SyncResult visual = EstimateVisualSync(left_chapters, right_chapters, calibration, options, span);
   SyncResult& chosen = visual.confidence > audio.confidence ? visual : audio;
   chosen.note = "audio confidence " + FormatValue(audio.confidence) + " below " +
                 FormatValue(options.min_audio_confidence) + ": tried visual (confidence " +

@@ -16,6 +16,7 @@
 #include "features/detect.h"
 #include "features/match.h"
 #include "io/calibration.h"
+#include "io/video_reader.h"
 #include "util/enum.h"
 #include "util/status.h"
 
@@ -134,15 +135,20 @@ SyncResult EstimateAudioSync(const std::vector<float>& left, const std::vector<f
 // left frame i and right frame i - offset on frames_per_window sampled frames per window and count
 // the matches whose rectified rows agree within max_row_error_px; the largest count wins.
 // Confidence 1 - (best count of the offsets more than one frame away / best count).
+// With a span (a segment of the dive), windows lie inside it only and the readers seek to it.
 SyncResult EstimateVisualSync(const std::vector<std::string>& left_chapters,
                               const std::vector<std::string>& right_chapters,
-                              const StereoCalibration& calibration, const SyncOptions& options);
+                              const StereoCalibration& calibration, const SyncOptions& options,
+                              const TimeSpan& span = {});
 SyncResult EstimateVisualSync(const std::string& left_video, const std::string& right_video,
                               const StereoCalibration& calibration, const SyncOptions& options);
 
 // Whole dive: dispatch by method (fixed / audio / visual / auto with fallback, said in note).
+// With a span (one segment of a dive split across nodes), only the audio or video of that span
+// is used (ReadAudioMonoSpan, seeking readers) and window times stay on the whole dive's clock.
 SyncResult SynchroniseDive(const std::vector<std::string>& left_chapters,
                            const std::vector<std::string>& right_chapters,
-                           const StereoCalibration& calibration, const SyncOptions& options);
+                           const StereoCalibration& calibration, const SyncOptions& options,
+                           const TimeSpan& span = {});
 
 }  // namespace reefmesh

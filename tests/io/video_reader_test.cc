@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <random>
 
 #include "../sync/test_media.h"
 
@@ -198,6 +199,152 @@ TEST_F(VideoReaderTest, ParsesChapterLists) {
   std::ofstream(Path("none.txt")) << "# nothing\n";
   EXPECT_THROW(ParseChapterList(Path("none.txt")), InputError);
   EXPECT_THROW(ParseChapterList(" , "), InputError);
+}
+
+// Frames from a seek to start_s to the end, as Read returns them; *dropped: frames the seek
+// decoded before the first one returned.
+std::vector<VideoFrame> ReadFrom(const std::vector<std::string>& paths, double start_s,
+                                 SeekMethod* method, int64_t* dropped = nullptr) {
+  VideoReader reader(paths);
+  *method = reader.Seek(start_s);
+  if (dropped) *dropped = reader.info().frames_decoded - 1;
+  std::vector<VideoFrame> out;
+  VideoFrame f;
+  while (reader.Read(&f)) out.push_back({f.index, f.time_s, f.image.clone()});
+  return out;
+}
+
+// The frames of `all` (sequential decoding) from the first at or after start_s: a seek must
+// give exactly these, with the same indices, times and pixels.
+void ExpectSameAsSequentialFrom(const std::vector<VideoFrame>& all, double start_s,
+                                const std::vector<VideoFrame>& seeked) {
+  size_t first = 0;
+  while (first < all.size() && all[first].time_s < start_s - kSeekTimeTolerance_s) ++first;
+  ASSERT_EQ(seeked.size(), all.size() - first) << "start " << start_s;
+  for (size_t i = 0; i < seeked.size(); ++i) {
+    const VideoFrame& want = all[first + i];
+    EXPECT_EQ(seeked[i].index, want.index) << "start " << start_s << " frame " << i;
+    EXPECT_NEAR(seeked[i].time_s, want.time_s, 1e-9) << "start " << start_s << " frame " << i;
+    // Decoding from a keyframe reproduces the sequentially decoded pixels exactly.
+    EXPECT_EQ(cv::norm(seeked[i].image, want.image, cv::NORM_INF), 0.0)
+        << "start " << start_s << " frame " << i;
+  }
+}
+
+TEST_F(VideoReaderTest, SeekGivesTheFramesIndicesAndTimesOfSequentialDecoding) {
+  WriteTestVideo(Path("cfr.mp4"), frames_, {});  // GOP 12 with B-frames
+  const auto all = ReadAll({Path("cfr.mp4")});
+  ASSERT_EQ(all.size(), size_t(kFrames));
+  EXPECT_TRUE(VideoReader({Path("cfr.mp4")}).info().constant_rate_index);
+  // A keyframe, frames just after and before one, a time between frames, the last frame.
+  constexpr int kGop = 12;
+  for (double start_s : {12 / 30.0, 13 / 30.0, 23 / 30.0, 17.5 / 30.0, 0.9, 39 / 30.0}) {
+    SeekMethod method = SeekMethod::kNone;
+    int64_t dropped = -1;
+    const auto seeked = ReadFrom({Path("cfr.mp4")}, start_s, &method, &dropped);
+    EXPECT_EQ(method, SeekMethod::kKeyframe) << start_s;
+    ExpectSameAsSequentialFrom(all, start_s, seeked);
+    ASSERT_FALSE(seeked.empty());
+    const int64_t first = std::lround(std::ceil(start_s * 30 - 1e-6));
+    EXPECT_EQ(seeked.front().index, first);
+    // Only the frames from the keyframe before the start were decoded, not the whole file.
+    EXPECT_LE(dropped, first % kGop) << start_s;
+  }
+  SeekMethod method = SeekMethod::kKeyframe;
+  EXPECT_EQ(ReadFrom({Path("cfr.mp4")}, 0.0, &method).size(), size_t(kFrames));
+  EXPECT_EQ(method, SeekMethod::kNone);
+  EXPECT_TRUE(ReadFrom({Path("cfr.mp4")}, 5.0, &method).empty());  // past the end
+}
+
+TEST_F(VideoReaderTest, SeekAfterReadingRepositionsBothWays) {
+  WriteTestVideo(Path("cfr.mp4"), frames_, {});
+  const auto all = ReadAll({Path("cfr.mp4")});
+  VideoReader reader({Path("cfr.mp4")});
+  VideoFrame f;
+  for (int i = 0; i < 30; ++i) ASSERT_TRUE(reader.Read(&f));
+  reader.Seek(5 / 30.0);  // backwards
+  ASSERT_TRUE(reader.Read(&f));
+  EXPECT_EQ(f.index, 5);
+  EXPECT_EQ(cv::norm(f.image, all[5].image, cv::NORM_INF), 0.0);
+  reader.Seek(26 / 30.0);  // forwards
+  ASSERT_TRUE(reader.Read(&f));
+  EXPECT_EQ(f.index, 26);
+  ASSERT_TRUE(reader.Read(&f));
+  EXPECT_EQ(f.index, 27);
+  EXPECT_EQ(cv::norm(f.image, all[27].image, cv::NORM_INF), 0.0);
+}
+
+TEST_F(VideoReaderTest, SeekIntoALaterChapterNumbersFramesAcrossChapters) {
+  constexpr int kSplit = 17;
+  WriteTestVideo(Path("GH010001.MP4"), {frames_.begin(), frames_.begin() + kSplit}, {});
+  WriteTestVideo(Path("GH020001.MP4"), {frames_.begin() + kSplit, frames_.end()}, {});
+  const std::vector<std::string> chapters = {Path("GH010001.MP4"), Path("GH020001.MP4")};
+  const auto all = ReadAll(chapters);
+  ASSERT_EQ(all.size(), size_t(kFrames));
+  for (double start_s : {10 / 30.0, 16 / 30.0, kSplit / 30.0, 31 / 30.0}) {
+    SeekMethod method = SeekMethod::kNone;
+    const auto seeked = ReadFrom(chapters, start_s, &method);
+    EXPECT_EQ(method, SeekMethod::kKeyframe) << start_s;
+    ExpectSameAsSequentialFrom(all, start_s, seeked);
+  }
+}
+
+TEST_F(VideoReaderTest, SeekInAVariableRateFileDecodesFromTheStart) {
+  TestVideoSpec spec;
+  int64_t t = 0;
+  for (int i = 0; i < kFrames; ++i) {
+    spec.pts_ms.push_back(t);
+    t += (i % 3 == 0) ? 80 : 20;
+  }
+  WriteTestVideo(Path("vfr.mp4"), frames_, spec);
+  const auto all = ReadAll({Path("vfr.mp4")});
+  EXPECT_FALSE(VideoReader({Path("vfr.mp4")}).info().constant_rate_index);
+  for (double start_s : {0.3, 0.61, 1.0}) {
+    SeekMethod method = SeekMethod::kNone;
+    const auto seeked = ReadFrom({Path("vfr.mp4")}, start_s, &method);
+    EXPECT_EQ(method, SeekMethod::kDecode);
+    ExpectSameAsSequentialFrom(all, start_s, seeked);
+    // index / fps is far from the time here: the index is the sequential one, not time * fps.
+    ASSERT_FALSE(seeked.empty());
+    EXPECT_NE(seeked.front().index, std::lround(std::ceil(seeked.front().time_s * 30)));
+  }
+}
+
+TEST_F(VideoReaderTest, AudioOfASpanIsThatPartOfTheWholeTrack) {
+  constexpr int kRate = 16000, kAnalysisRate = 8000;
+  TestVideoSpec spec;
+  spec.audio_rate = kRate;
+  std::mt19937 random(3);
+  std::normal_distribution<float> noise(0.0f, 0.2f);
+  for (int n = 0; n < kFrames * kRate / 30; ++n) spec.audio.push_back(noise(random));
+  WriteTestVideo(Path("noise.mp4"), frames_, spec);
+  const std::vector<float> whole = ReadAudioMono({Path("noise.mp4")}, kAnalysisRate);
+  const TimeSpan span{0.4, 1.0};
+  const std::vector<float> part = ReadAudioMonoSpan({Path("noise.mp4")}, kAnalysisRate, span);
+  ASSERT_EQ(part.size(), size_t(std::llround((span.end_s - span.start_s) * kAnalysisRate)));
+  // The decoder restarts at the seek (its first frame lacks the previous one's overlap): compare
+  // from 0.1 s in. White noise: only the right alignment correlates.
+  const int skip = kAnalysisRate / 10;
+  const int offset = std::lround(span.start_s * kAnalysisRate);
+  auto correlation = [&](int lag) {
+    double xy = 0, xx = 0, yy = 0;
+    for (size_t i = skip; i < part.size(); ++i) {
+      const double x = part[i], y = whole[offset + lag + i];
+      xy += x * y;
+      xx += x * x;
+      yy += y * y;
+    }
+    return xy / std::sqrt(xx * yy);
+  };
+  EXPECT_GT(correlation(0), 0.95);
+  EXPECT_LT(std::abs(correlation(2)), 0.5);
+  EXPECT_LT(std::abs(correlation(-2)), 0.5);
+  // Two chapters: the span crosses the join.
+  const std::vector<float> two =
+      ReadAudioMonoSpan({Path("noise.mp4"), Path("noise.mp4")}, kAnalysisRate, {1.2, 1.5});
+  EXPECT_NEAR(double(two.size()), 0.3 * kAnalysisRate, 2.0);
+  WriteTestVideo(Path("silent.mp4"), frames_, {});
+  EXPECT_TRUE(ReadAudioMonoSpan({Path("silent.mp4")}, kAnalysisRate, span).empty());
 }
 
 TEST(VideoReaderOptionsTest, CheckNamesKeyAndValue) {
