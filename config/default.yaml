@@ -485,7 +485,9 @@ merge:
     refine_rounds: 3
     # Fewer inliers than this: the join fails (the later segment stays in its own frame).
     min_inliers: 30
-  # Merged surface source: pair_points re-fuses each pair once (the pair's own segment before the
-  # middle of an overlap, the next one after it) into one new height map with map.fusion and the
-  # map's weights; mesh_vertices re-fuses the segments' mesh vertices (each one cell's weight).
-  surface: pair_points
+  # Merged surface source: mesh_vertices re-fuses the segments' mesh vertices (each one cell's
+  # weight; both segments' vertices in an overlap) into one new height map with map.fusion;
+  # pair_points re-fuses each pair once (before the middle of an overlap from the earlier segment,
+  # after it from the later) from its checkpoint with the map's weights. mesh_vertices measured
+  # better or equal on median and completeness on both test dives (docs/segments.md).
+  surface: mesh_vertices

@@ -27,10 +27,12 @@ constexpr std::span<const EnumName<MergeSurface>> EnumNames(MergeSurface) {
 struct MergeOptions {
   // Registration of each segment to the one before it, from their overlap alone.
   SegmentAlignmentOptions alignment;
-  // Merged surface source: pair_points re-fuses each pair once (the pair's own segment before the
-  // middle of an overlap, the next one after it) into one new height map with map.fusion and the
-  // map's weights; mesh_vertices re-fuses the segments' mesh vertices (each one cell's weight).
-  MergeSurface surface = MergeSurface::kPairPoints;
+  // Merged surface source: mesh_vertices re-fuses the segments' mesh vertices (each one cell's
+  // weight; both segments' vertices in an overlap) into one new height map with map.fusion;
+  // pair_points re-fuses each pair once (before the middle of an overlap from the earlier segment,
+  // after it from the later) from its checkpoint with the map's weights. mesh_vertices measured
+  // better or equal on median and completeness on both test dives (docs/segments.md).
+  MergeSurface surface = MergeSurface::kMeshVertices;
 
   Status Check() const { return alignment.Check().WithPrefix("alignment."); }
   template <typename V>
