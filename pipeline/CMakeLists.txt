@@ -35,6 +35,7 @@ target_sources(reefmesh PRIVATE cli/study_cli.cc)
 target_sources(reefmesh_pipeline PRIVATE batch_command.cc)
 target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_batch reefmesh_calib)
 target_sources(reefmesh PRIVATE cli/batch_cli.cc)
+
 # reefmesh merge (segments owner).
 target_sources(reefmesh_pipeline PRIVATE merge_command.cc)
 target_sources(reefmesh PRIVATE cli/merge_cli.cc)

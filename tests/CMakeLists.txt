@@ -85,6 +85,7 @@ reefmesh_test(batch_cli_test SOURCES cli/batch_cli_test.cc DEPS reefmesh_batch n
 target_compile_definitions(batch_cli_test PRIVATE REEFMESH_FAULT_SHIM="$<TARGET_FILE:reefmesh_fault_shim>"
   REEFMESH_TEST_CACHE_DIR="${CMAKE_CURRENT_BINARY_DIR}/batch_cli_cache")
 add_dependencies(batch_cli_test reefmesh reefmesh_fault_shim)
+
 # reefmesh run --segment and reefmesh merge (segments owner).
 reefmesh_test(segment_alignment_test SOURCES sfm/segment_alignment_test.cc DEPS reefmesh_sfm)
 reefmesh_test(segments_cli_test SOURCES cli/segments_cli_test.cc DEPS reefmesh_io nlohmann_json::nlohmann_json)
