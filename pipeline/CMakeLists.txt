@@ -32,7 +32,7 @@ target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_study TBB::tbb)
 target_sources(reefmesh PRIVATE cli/study_cli.cc)
 
 # reefmesh batch scan|run|summary (issue 9).
-target_sources(reefmesh_pipeline PRIVATE batch_command.cc)
+target_sources(reefmesh_pipeline PRIVATE batch_command.cc batch_slurm.cc)
 target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_batch reefmesh_calib)
 target_sources(reefmesh PRIVATE cli/batch_cli.cc)
 

@@ -127,6 +127,8 @@ std::string ChapterArg(const std::vector<fs::path>& chapters, const fs::path& li
   return Join(items, ",");
 }
 
+}  // namespace
+
 std::string ShellQuote(const std::string& s) {
   if (!s.empty() &&
       s.find_first_not_of(
@@ -138,6 +140,8 @@ std::string ShellQuote(const std::string& s) {
   for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
   return q + "'";
 }
+
+namespace {
 
 std::string CommandText(const std::vector<std::string>& argv) {
   std::vector<std::string> q;

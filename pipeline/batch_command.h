@@ -90,6 +90,10 @@ std::vector<std::string> DiveEvalCommand(const DiveEntry& dive,
                                          const std::filesystem::path& dive_out,
                                          const BatchDiveSettings& settings);
 
+// `s` as one word for a POSIX shell: as it is when it holds only safe characters, else in single
+// quotes (a ' becomes '\'').
+std::string ShellQuote(const std::string& s);
+
 // The reason a failed dive's log gives: the last "error" line appended since byte `from`, else
 // "" (the caller then names the exit code or signal).
 std::string LastErrorLine(const std::filesystem::path& log_path, uintmax_t from = 0);

@@ -3,6 +3,7 @@
 #include <map>
 
 #include "batch_command.h"
+#include "batch_slurm.h"
 #include "cli/command.h"
 #include "config.h"
 #include "util/status.h"
@@ -17,6 +18,9 @@ struct BatchFlags {
   std::string summary_manifest, summary_out;
   std::string run_manifest, run_out;
   bool no_summary = false;
+  BatchSlurmArgs slurm;
+  ConfigFlags slurm_config;
+  std::string slurm_manifest, slurm_out;
 };
 
 // The scan's one-screen summary: dives with their warnings, unmatched files grouped by reason.
@@ -48,7 +52,8 @@ Command RegisterBatchCommand(CLI::App& app) {
       "Many dives unattended: scan copied camera cards into a manifest (dives.yaml), run every "
       "dive "
       "(each as its own reefmesh run subprocess; reruns skip done dives and resume partial ones), "
-      "write summary.csv and summary.html. See docs/batch.md.");
+      "write summary.csv and summary.html; or run them as a Slurm job array (batch slurm). See "
+      "docs/batch.md.");
   batch->require_subcommand(1);
 
   CLI::App* scan = batch->add_subcommand(
@@ -97,8 +102,28 @@ Command RegisterBatchCommand(CLI::App& app) {
       ->required()
       ->check(CLI::ExistingDirectory);
 
+  CLI::App* slurm = batch->add_subcommand(
+      "slurm",
+      "Write a Slurm job array for the dives of the manifest that are not done (one task per "
+      "dive: reefmesh batch run --dive NAME; resources from the slurm.* keys of --config/--set) "
+      "and a job that writes the summary after it (afterany), under OUT/slurm/; with --submit "
+      "submit both with sbatch. Submitting again runs only what is not done. See docs/batch.md.");
+  slurm->add_option("manifest", f->slurm_manifest, "Manifest (from reefmesh batch scan)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  slurm
+      ->add_option("--out", f->slurm_out, "Output folder: one folder per dive, the summary, slurm/")
+      ->required();
+  slurm->add_flag("--submit", f->slurm.submit,
+                  "Submit the array and the summary job with sbatch (else print the commands)");
+  f->slurm_config.Add(slurm);
+  slurm->add_option("--dive", f->slurm.only_dives,
+                    "Only these dives (names in the manifest; repeatable)");
+  slurm->add_flag("--retry-failed", f->slurm.retry_failed,
+                  "Make failed dives tasks too (their runs get --retry-failed)");
+
   return {
-      batch, [f, scan, run, summary] {
+      batch, [f, scan, run, summary, slurm] {
         if (scan->parsed()) {
           const Manifest m = ScanCardToManifest(f->scan_dir, f->scan_out);
           PrintScanSummary(m, f->scan_out);
@@ -117,6 +142,13 @@ Command RegisterBatchCommand(CLI::App& app) {
                                   std::to_string(r.partial + r.pending) + " not finished: see " +
                                   f->run_out + "/summary.csv and each dive's batch.log");
           }
+        } else if (slurm->parsed()) {
+          f->slurm.manifest_path = f->slurm_manifest;
+          f->slurm.out_dir = f->slurm_out;
+          f->slurm.config_path = f->slurm_config.config_path;
+          f->slurm.overrides = f->slurm_config.overrides;
+          const BatchSlurmResult r = RunBatchSlurm(f->slurm);
+          std::cout << BatchSlurmReport(r, f->slurm.submit && !r.tasks.empty());
         } else if (summary->parsed()) {
           const Manifest m = ReadManifest(f->summary_manifest);
           const std::vector<DiveSummaryRow> rows = WriteBatchSummary(

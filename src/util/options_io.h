@@ -4,7 +4,7 @@
 // Every Options struct lists its fields once, in a member template
 //   template <typename V> void Visit(V& v) { v("alpha", alpha); v("clahe", clahe); ... }
 // Field types: bool, int, int64_t, double, std::string, named enums (util/enum.h),
-// std::array<int, N>, std::vector<double> and nested Options (anything with Visit). The readers
+// std::array<int, N>, std::vector<double>, std::vector<std::string> and nested Options (anything with Visit). The readers
 // and writers below are the only code that knows about YAML or JSON.
 
 #include <array>
@@ -126,6 +126,16 @@ class YamlOptionsReader {
     for (const auto& e : n) {
       double x = 0;
       ReadScalar(e, path, x, "a number");
+      v.push_back(x);
+    }
+  }
+  static void ReadValue(const YAML::Node& n, const std::string& path,
+                        std::vector<std::string>& v) {
+    if (!n.IsSequence()) throw InputError(path + " = " + Text(n) + ": expected a list of strings");
+    v.clear();
+    for (const auto& e : n) {
+      std::string x;
+      ReadScalar(e, path, x, "a string");
       v.push_back(x);
     }
   }
