@@ -429,7 +429,7 @@ std::string SlurmArrayScript(const SlurmScriptInputs& in) {
     << "  exit 2\n"
     << "fi\n"
     << "echo \"reefmesh batch slurm: job ${SLURM_ARRAY_JOB_ID:-?} task $SLURM_ARRAY_TASK_ID: dive "
-       "$dive on $(hostname)\"\n"
+       "$dive on $(uname -n)\"\n"
     << "exec " << command << "\n";
   return s.str();
 }

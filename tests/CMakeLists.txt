@@ -85,6 +85,13 @@ reefmesh_test(batch_cli_test SOURCES cli/batch_cli_test.cc DEPS reefmesh_batch n
 target_compile_definitions(batch_cli_test PRIVATE REEFMESH_FAULT_SHIM="$<TARGET_FILE:reefmesh_fault_shim>"
   REEFMESH_TEST_CACHE_DIR="${CMAKE_CURRENT_BINARY_DIR}/batch_cli_cache")
 add_dependencies(batch_cli_test reefmesh reefmesh_fault_shim)
+# reefmesh batch slurm: options and scripts; the executable on the same three dives with stand-in
+# sbatch/squeue and, when SLURM_CONF is set (.ci/slurm/with-cluster), on a real cluster.
+reefmesh_test(batch_slurm_test SOURCES pipeline/batch_slurm_test.cc DEPS reefmesh_pipeline)
+reefmesh_test(batch_slurm_cli_test SOURCES cli/batch_slurm_cli_test.cc DEPS nlohmann_json::nlohmann_json)
+target_compile_definitions(batch_slurm_cli_test PRIVATE
+  REEFMESH_TEST_CACHE_DIR="${CMAKE_CURRENT_BINARY_DIR}/batch_cli_cache")
+add_dependencies(batch_slurm_cli_test reefmesh)
 
 # reefmesh run --segment and reefmesh merge (segments owner).
 reefmesh_test(segment_alignment_test SOURCES sfm/segment_alignment_test.cc DEPS reefmesh_sfm)
