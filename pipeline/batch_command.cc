@@ -34,6 +34,7 @@
 #include "config.h"
 #include "reefmesh/version.h"
 #include "util/atomic_file.h"
+#include "util/html.h"
 #include "util/status.h"
 
 extern char** environ;
@@ -320,32 +321,6 @@ std::string CsvCell(const std::string& s) {
   for (char c : s)
     q += c == '"' ? std::string("\"\"") : std::string(1, c == '\n' || c == '\r' ? ' ' : c);
   return q + "\"";
-}
-
-std::string HtmlEscape(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      case '\'':
-        out += "&#39;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
 }
 
 // The dive's preview.png, kThumbnailWidthPx wide, as a PNG data URI ("" when there is none).

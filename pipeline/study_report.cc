@@ -8,6 +8,7 @@
 
 #include "reefmesh/version.h"
 #include "study_command.h"
+#include "util/html.h"
 
 namespace reefmesh {
 namespace {
@@ -57,23 +58,6 @@ struct Layout {
                        [&](const auto& kv) { return std::get<3>(kv.first) == stage; });
   }
 };
-
-std::string HtmlEscape(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    if (c == '<')
-      out += "&lt;";
-    else if (c == '>')
-      out += "&gt;";
-    else if (c == '&')
-      out += "&amp;";
-    else if (c == '"')
-      out += "&quot;";
-    else
-      out += c;
-  }
-  return out;
-}
 
 // Percent gain of `value` over `base`, or nothing when the base is 0.
 std::optional<double> Gain(int value, int base) {
