@@ -146,7 +146,6 @@ struct MapBuilder::Window {
     // Keypoints with no depth of their own and their descriptors: two-view candidates.
     std::vector<int> depthless_keypoints;
     cv::Mat depthless_descriptors;
-    std::vector<cv::Vec3b> depthless_colors;
   };
   struct Landmark {
     Eigen::Vector3d point_in_world;
@@ -415,7 +414,6 @@ void MapBuilder::AddTwoViewLandmarks(const PairObservation& pair, PairRegistrati
     if (wp.landmark_of_keypoint[kp] >= 0 || std::isfinite(pair.keypoint_in_left[kp][2])) continue;
     wp.depthless_keypoints.push_back(static_cast<int>(kp));
     rows.push_back(pair.keypoint_descriptors.row(static_cast<int>(kp)));
-    wp.depthless_colors.push_back(pair.keypoint_colors[kp]);
   }
   if (rows.empty()) return;
   cv::vconcat(rows, wp.depthless_descriptors);
