@@ -51,6 +51,11 @@ features:
     # Detect on the image scaled by 1/downscale (>= 1) and map keypoints back to full-resolution
     # coordinates: the speed knob (SIFT time scales with the pixel count).
     downscale: 1
+    # Haze and low light: an image giving fewer keypoints than this per megapixel (of the input
+    # image) is detected again with contrast_threshold * low_contrast_factor; 0 never retries.
+    min_keypoints_per_mpx: 2000
+    # Factor on contrast_threshold for that second detection, in (0, 1].
+    low_contrast_factor: 0.25
   # ORB parameters (used when type is orb).
   orb:
     # Keep at most this many keypoints (> 0).
@@ -103,7 +108,7 @@ match:
   # Ratio of the ratio test, in (0, 1]; smaller is stricter.
   ratio: 0.8
   # Mutual check: keep left i -> right j only if j's nearest left neighbour is i.
-  cross_check: false
+  cross_check: true
   # FLANN k-d forest size for float descriptors (>= 1).
   flann_trees: 4
   # FLANN leaves visited per query; more is more exact and slower (>= 1).
@@ -114,6 +119,12 @@ match:
   lsh_key_size: 12
   # FLANN LSH multi-probe level; 0 is plain LSH (>= 0).
   lsh_multi_probe: 1
+  # With a calibration, compare each left keypoint only with the right keypoints near its
+  # rectified epipolar line and inside the disparity range (filters.*_disparity_px); the ratio
+  # test and mutual check then run among those candidates (brute force; matcher is not used).
+  epipolar_guided: true
+  # Half height of that band around the epipolar line, rectified pixels (> 0).
+  guided_band_px: 2
 
 # The paper's rule: drop matches whose distance exceeds the mean.
 outlier_rule:
@@ -145,10 +156,13 @@ filters:
   fundamental_max_iterations: 2000
   # Least-squares refits of F on the inliers after RANSAC, each followed by re-classification.
   fundamental_refits: 2
-  # Sub-pixel disparity refinement, last stage (needs the rectified pair).
+  # Sub-pixel disparity refinement (needs the rectified pair).
   subpixel:
     # Refine matches (needs the rectified pair).
     enabled: true
+    # Refine on the enhanced images the features were found on instead of the grey originals.
+    # Off: CLAHE maps the two views differently, which biased the sample dive's depths by +6 mm.
+    on_enhanced: false
     # Final sub-pixel step after the ZNCC search.
     method: lucas_kanade
     # Half size of the square matching window, pixels (window 2r+1).
@@ -172,8 +186,21 @@ filters:
     check_center_window: true
     center_window_radius_px: 2
     max_center_disagreement_px: 0.5
+    # The small window judges only where its own best ZNCC reaches this, in [-1, 1]: in noise or
+    # haze a 5x5 window's peak wanders and would reject good matches (-1: always judges).
+    center_window_min_zncc: 0.8
     # affine_lucas_kanade: largest |disparity change per pixel| before the fit counts as diverged.
     max_disparity_gradient: 0.5
+  # Last stage: a match must be supported by its neighbours in the left image, i.e. enough of
+  # its nearest kept matches obey the disparity-gradient limit with it (a lone wrong match
+  # jumps in disparity; a surface, even a steep one, does not).
+  use_neighbours: true
+  # How many nearest kept matches (rectified left positions) are asked (>= 1).
+  neighbour_count: 8
+  # Of those, how many must agree; fewer neighbours than this means all must agree (>= 1).
+  min_neighbour_support: 4
+  # Disparity-gradient limit |d_i - d_j| / |p_i - p_j| of agreeing neighbours (> 0).
+  max_disparity_gradient: 0.3
 
 # Stereo rectification and point undistortion.
 rectification:
@@ -251,7 +278,7 @@ sync:
     # A match agrees with the epipolar geometry when its rectified rows differ by less (pixels of
     # the full-resolution rectified images, > 0).
     max_row_error_px: 1
-    features: {'akaze': {'descriptor': 'mldb', 'descriptor_channels': 3, 'descriptor_size': 0, 'diffusivity': 'pm_g2', 'octave_layers': 4, 'octaves': 4, 'threshold': 0.001}, 'brisk': {'octaves': 3, 'pattern_scale': 1, 'threshold': 30}, 'orb': {'edge_threshold': 31, 'fast_threshold': 20, 'first_level': 0, 'levels': 8, 'max_features': 5000, 'patch_size': 31, 'scale_factor': 1.2, 'score': 'harris'}, 'sift': {'contrast_threshold': 0.04, 'downscale': 2, 'edge_threshold': 10, 'max_features': 1000, 'octave_layers': 3, 'sigma': 1.6, 'upsample': True}, 'type': 'sift'}
+    features: {'akaze': {'descriptor': 'mldb', 'descriptor_channels': 3, 'descriptor_size': 0, 'diffusivity': 'pm_g2', 'octave_layers': 4, 'octaves': 4, 'threshold': 0.001}, 'brisk': {'octaves': 3, 'pattern_scale': 1, 'threshold': 30}, 'orb': {'edge_threshold': 31, 'fast_threshold': 20, 'first_level': 0, 'levels': 8, 'max_features': 5000, 'patch_size': 31, 'scale_factor': 1.2, 'score': 'harris'}, 'sift': {'contrast_threshold': 0.04, 'downscale': 2, 'edge_threshold': 10, 'max_features': 1000, 'octave_layers': 3, 'sigma': 1.6, 'upsample': true, 'min_keypoints_per_mpx': 0, 'low_contrast_factor': 0.25}, 'type': 'sift'}
     # Descriptor matching.
     match:
       # Nearest-neighbour search: brute_force (exact) or flann (approximate, faster on many
@@ -273,6 +300,12 @@ sync:
       lsh_key_size: 12
       # FLANN LSH multi-probe level; 0 is plain LSH (>= 0).
       lsh_multi_probe: 1
+      # With a calibration, compare each left keypoint only with the right keypoints near its
+      # rectified epipolar line and inside the disparity range (filters.*_disparity_px); the ratio
+      # test and mutual check then run among those candidates (brute force; matcher is not used).
+      epipolar_guided: true
+      # Half height of that band around the epipolar line, rectified pixels (> 0).
+      guided_band_px: 2
 
 # Stereo pair selection by sharpness and overlap.
 select:
@@ -409,6 +442,9 @@ map:
     max_iterations: 15
     # Huber loss scale, pixels: observations beyond it count linearly, not quadratically.
     huber_px: 1
+    # A landmark the adjustment moves behind a camera that sees it or farther than this from it is
+    # dropped: a point whose rays are nearly parallel can run off along them (> 0).
+    max_landmark_depth_m: 30
   # Fusion of points into the height map and its mesh.
   fusion:
     # Side of one map cell on the seafloor plane, metres (bounds the mesh density).

@@ -40,7 +40,7 @@ Features DetectWith(cv::Feature2D& detector, const cv::Mat& gray) {
   return f;
 }
 
-Features DetectSift(const cv::Mat& gray, const SiftOptions& o) {
+Features DetectSiftOnce(const cv::Mat& gray, const SiftOptions& o, double contrast_threshold) {
   cv::Mat image = gray;
   if (o.downscale > 1.0) {
     const cv::Size small(std::max(1, static_cast<int>(std::lround(gray.cols / o.downscale))),
@@ -51,7 +51,7 @@ Features DetectSift(const cv::Mat& gray, const SiftOptions& o) {
   // Without upsampling the budget must be applied after the first octave is dropped.
   const int budget = o.upsample ? o.max_features : 0;
   auto sift =
-      cv::SIFT::create(budget, o.octave_layers, o.contrast_threshold, o.edge_threshold, o.sigma);
+      cv::SIFT::create(budget, o.octave_layers, contrast_threshold, o.edge_threshold, o.sigma);
   Features f = DetectWith(*sift, image);
   if (!o.upsample) {
     std::vector<int> keep;
@@ -75,6 +75,15 @@ Features DetectSift(const cv::Mat& gray, const SiftOptions& o) {
       k.pt.y = static_cast<float>((k.pt.y + 0.5) * sy - 0.5);
       k.size = static_cast<float>(k.size * 0.5 * (sx + sy));
     }
+  }
+  return f;
+}
+
+Features DetectSift(const cv::Mat& gray, const SiftOptions& o) {
+  Features f = DetectSiftOnce(gray, o, o.contrast_threshold);
+  const double wanted = o.min_keypoints_per_mpx * static_cast<double>(gray.total()) * 1e-6;
+  if (static_cast<double>(f.keypoints.size()) < wanted) {
+    f = DetectSiftOnce(gray, o, o.contrast_threshold * o.low_contrast_factor);
   }
   return f;
 }
@@ -139,6 +148,8 @@ Status SiftOptions::Check() const {
       CheckPositive("edge_threshold", edge_threshold),
       CheckPositive("sigma", sigma),
       CheckRange("downscale", downscale, 1.0, 64.0),
+      CheckAtLeast("min_keypoints_per_mpx", min_keypoints_per_mpx, 0.0),
+      CheckRange("low_contrast_factor", low_contrast_factor, 1e-6, 1.0),
   });
 }
 

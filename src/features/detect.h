@@ -45,6 +45,11 @@ struct SiftOptions {
   // Detect on the image scaled by 1/downscale (>= 1) and map keypoints back to full-resolution
   // coordinates: the speed knob (SIFT time scales with the pixel count).
   double downscale = 1.0;
+  // Haze and low light: an image giving fewer keypoints than this per megapixel (of the input
+  // image) is detected again with contrast_threshold * low_contrast_factor; 0 never retries.
+  double min_keypoints_per_mpx = 2000;
+  // Factor on contrast_threshold for that second detection, in (0, 1].
+  double low_contrast_factor = 0.25;
 
   Status Check() const;
   template <typename V>
@@ -56,6 +61,8 @@ struct SiftOptions {
     v("sigma", sigma);
     v("upsample", upsample);
     v("downscale", downscale);
+    v("min_keypoints_per_mpx", min_keypoints_per_mpx);
+    v("low_contrast_factor", low_contrast_factor);
   }
 };
 

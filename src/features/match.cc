@@ -1,5 +1,9 @@
 #include "features/match.h"
 
+#include <algorithm>
+#include <limits>
+#include <numeric>
+#include <opencv2/core/hal/hal.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/flann.hpp>
 #include <string>
@@ -33,6 +37,18 @@ void CheckFeatures(const Features& f, const char* side) {
   if (!f.descriptors.empty()) DescriptorNorm(f.descriptors);  // throws on an unusable type
 }
 
+// Descriptor types and lengths must agree for any distance to exist.
+void CheckSameDescriptors(const Features& left, const Features& right) {
+  if (left.descriptors.type() != right.descriptors.type() ||
+      left.descriptors.cols != right.descriptors.cols) {
+    throw InputError(
+        "left and right descriptors differ: " + cv::typeToString(left.descriptors.type()) + " x " +
+        std::to_string(left.descriptors.cols) + " vs " +
+        cv::typeToString(right.descriptors.type()) + " x " +
+        std::to_string(right.descriptors.cols));
+  }
+}
+
 }  // namespace
 
 Status MatchOptions::Check() const {
@@ -45,6 +61,7 @@ Status MatchOptions::Check() const {
       CheckAtLeast("lsh_tables", lsh_tables, 1),
       CheckRange("lsh_key_size", lsh_key_size, 1, 32),
       CheckAtLeast("lsh_multi_probe", lsh_multi_probe, 0),
+      CheckPositive("guided_band_px", guided_band_px),
   });
 }
 
@@ -57,14 +74,7 @@ MatchResult MatchFeatures(const Features& left, const Features& right,
   result.counts.left_features = left.descriptors.rows;
   result.counts.right_features = right.descriptors.rows;
   if (left.descriptors.empty() || right.descriptors.empty()) return result;
-  if (left.descriptors.type() != right.descriptors.type() ||
-      left.descriptors.cols != right.descriptors.cols) {
-    throw InputError(
-        "left and right descriptors differ: " + cv::typeToString(left.descriptors.type()) + " x " +
-        std::to_string(left.descriptors.cols) + " vs " +
-        cv::typeToString(right.descriptors.type()) + " x " +
-        std::to_string(right.descriptors.cols));
-  }
+  CheckSameDescriptors(left, right);
 
   const int depth = left.descriptors.depth();
   cv::Ptr<cv::DescriptorMatcher> forward = MakeMatcher(depth, options);
@@ -94,6 +104,91 @@ MatchResult MatchFeatures(const Features& left, const Features& right,
     }
     ++result.counts.after_ratio;
     if (options.cross_check && backward_best[best.trainIdx] != best.queryIdx) continue;
+    ++result.counts.after_cross;
+    result.matches.push_back(best);
+  }
+  return result;
+}
+
+MatchResult MatchFeaturesInBand(const Features& left, const Features& right,
+                                const EpipolarBand& band, const MatchOptions& options) {
+  options.Check().ThrowIfInvalid();
+  CheckFeatures(left, "left");
+  CheckFeatures(right, "right");
+  if (band.left_rect.size() != left.keypoints.size() ||
+      band.right_rect.size() != right.keypoints.size()) {
+    throw InputError("epipolar band: " + std::to_string(band.left_rect.size()) + "/" +
+                     std::to_string(band.right_rect.size()) + " positions for " +
+                     std::to_string(left.keypoints.size()) + "/" +
+                     std::to_string(right.keypoints.size()) + " keypoints");
+  }
+  MatchResult result;
+  result.counts.left_features = left.descriptors.rows;
+  result.counts.right_features = right.descriptors.rows;
+  if (left.descriptors.empty() || right.descriptors.empty()) return result;
+  CheckSameDescriptors(left, right);
+
+  // Right keypoints sorted by rectified row, so a band is one binary search away.
+  const int num_right = right.descriptors.rows;
+  std::vector<int> by_row(num_right);
+  std::iota(by_row.begin(), by_row.end(), 0);
+  std::sort(by_row.begin(), by_row.end(),
+            [&](int a, int b) { return band.right_rect[a].y < band.right_rect[b].y; });
+  std::vector<double> rows(num_right);
+  for (int k = 0; k < num_right; ++k) rows[k] = band.right_rect[by_row[k]].y;
+
+  const bool is_float = left.descriptors.depth() == CV_32F;
+  const int length = left.descriptors.cols;
+  auto distance = [&](int i, int j) -> float {
+    if (is_float) {
+      return std::sqrt(cv::hal::normL2Sqr_(left.descriptors.ptr<float>(i),
+                                           right.descriptors.ptr<float>(j), length));
+    }
+    return static_cast<float>(cv::hal::normHamming(left.descriptors.ptr<uint8_t>(i),
+                                                   right.descriptors.ptr<uint8_t>(j), length));
+  };
+
+  constexpr float kNone = std::numeric_limits<float>::infinity();
+  std::vector<cv::DMatch> best_of_left(left.descriptors.rows, cv::DMatch(-1, -1, kNone));
+  std::vector<float> second_of_left(left.descriptors.rows, kNone);
+  // The band is symmetric, so the right keypoint's nearest left candidate comes from the same
+  // candidate pairs.
+  std::vector<int> best_left_of_right(num_right, -1);
+  std::vector<float> best_left_distance(num_right, kNone);
+  const double h = options.guided_band_px;
+  for (int i = 0; i < left.descriptors.rows; ++i) {
+    const cv::Point2d& pl = band.left_rect[i];
+    auto first = std::lower_bound(rows.begin(), rows.end(), pl.y - h);
+    auto last = std::upper_bound(rows.begin(), rows.end(), pl.y + h);
+    for (auto it = first; it != last; ++it) {
+      const int j = by_row[it - rows.begin()];
+      const double disparity = pl.x - band.right_rect[j].x;
+      if (disparity < band.min_disparity_px || disparity > band.max_disparity_px) continue;
+      const float d = distance(i, j);
+      if (d < best_of_left[i].distance) {
+        second_of_left[i] = best_of_left[i].distance;
+        best_of_left[i] = cv::DMatch(i, j, d);
+      } else if (d < second_of_left[i]) {
+        second_of_left[i] = d;
+      }
+      if (d < best_left_distance[j]) {
+        best_left_distance[j] = d;
+        best_left_of_right[j] = i;
+      }
+    }
+  }
+
+  for (const cv::DMatch& best : best_of_left) {
+    if (best.trainIdx < 0) continue;
+    ++result.counts.nearest;
+    // A lone candidate has nothing to be confused with: the ratio test passes, as in
+    // MatchFeatures.
+    if (options.ratio_test && second_of_left[best.queryIdx] != kNone &&
+        !(best.distance < options.ratio * second_of_left[best.queryIdx])) {
+      continue;
+    }
+    ++result.counts.after_ratio;
+    if (options.cross_check && best_left_of_right[best.trainIdx] != best.queryIdx) continue;
     ++result.counts.after_cross;
     result.matches.push_back(best);
   }

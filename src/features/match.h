@@ -33,7 +33,7 @@ struct MatchOptions {
   // Ratio of the ratio test, in (0, 1]; smaller is stricter.
   double ratio = 0.8;
   // Mutual check: keep left i -> right j only if j's nearest left neighbour is i.
-  bool cross_check = false;
+  bool cross_check = true;
   // FLANN k-d forest size for float descriptors (>= 1).
   int flann_trees = 4;
   // FLANN leaves visited per query; more is more exact and slower (>= 1).
@@ -44,6 +44,12 @@ struct MatchOptions {
   int lsh_key_size = 12;
   // FLANN LSH multi-probe level; 0 is plain LSH (>= 0).
   int lsh_multi_probe = 1;
+  // With a calibration, compare each left keypoint only with the right keypoints near its
+  // rectified epipolar line and inside the disparity range (filters.*_disparity_px); the ratio
+  // test and mutual check then run among those candidates (brute force; matcher is not used).
+  bool epipolar_guided = true;
+  // Half height of that band around the epipolar line, rectified pixels (> 0).
+  double guided_band_px = 2.0;
 
   Status Check() const;
   template <typename V>
@@ -57,6 +63,8 @@ struct MatchOptions {
     v("lsh_tables", lsh_tables);
     v("lsh_key_size", lsh_key_size);
     v("lsh_multi_probe", lsh_multi_probe);
+    v("epipolar_guided", epipolar_guided);
+    v("guided_band_px", guided_band_px);
   }
 };
 
@@ -79,5 +87,23 @@ struct MatchResult {
 // InputError if the descriptor types or lengths differ, descriptor rows do not equal the
 // keypoint count, or the options fail Check().
 MatchResult MatchFeatures(const Features& left, const Features& right, const MatchOptions& options);
+
+// Where a right keypoint may lie for a left one, in rectified pixels: right j is a candidate of
+// left i only if |y_l - y_r| <= options.guided_band_px and min_disparity_px <= x_l - x_r <=
+// max_disparity_px. The positions come from the caller (the camera model lives in geometry).
+struct EpipolarBand {
+  std::span<const cv::Point2d> left_rect;   // one per left keypoint
+  std::span<const cv::Point2d> right_rect;  // one per right keypoint
+  double min_disparity_px = 0.0;
+  double max_disparity_px = 1000.0;
+};
+
+// MatchFeatures restricted to the band: exact distances between candidates only, then the ratio
+// test (best against second-best candidate) and the mutual check (the right keypoint's best left
+// candidate), as options say. Cheaper than MatchFeatures, and it keeps matches the global ratio
+// test rejects because of look-alikes elsewhere in the image. Throws InputError as MatchFeatures
+// does, and when a position list does not have one entry per keypoint.
+MatchResult MatchFeaturesInBand(const Features& left, const Features& right,
+                                const EpipolarBand& band, const MatchOptions& options);
 
 }  // namespace reefmesh

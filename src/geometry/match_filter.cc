@@ -35,6 +35,38 @@ void RunStage(MatchStatus stage, GeometricFilterResult& r, Keep keep) {
   r.stages.push_back({EnumToString(stage), remaining});
 }
 
+// Per match: 1 when it is kept and enough of its `count` nearest kept matches (by position)
+// obey |d_i - d_j| <= gradient * |p_i - p_j|. Brute-force neighbour search: a pair has a few
+// thousand matches at most.
+std::vector<uint8_t> NeighbourSupport(const std::vector<cv::Point2d>& position,
+                                      const std::vector<double>& disparity,
+                                      const std::vector<MatchStatus>& status, int count,
+                                      int min_support, double gradient) {
+  std::vector<int> kept;
+  for (size_t i = 0; i < status.size(); ++i) {
+    if (status[i] == MatchStatus::kKept) kept.push_back(static_cast<int>(i));
+  }
+  std::vector<uint8_t> supported(status.size(), 0);
+  std::vector<std::pair<double, int>> by_distance;  // squared distance, match index
+  for (int i : kept) {
+    by_distance.clear();
+    for (int j : kept) {
+      if (j == i) continue;
+      const cv::Point2d d = position[j] - position[i];
+      by_distance.emplace_back(d.dot(d), j);
+    }
+    const size_t n = std::min<size_t>(count, by_distance.size());
+    std::partial_sort(by_distance.begin(), by_distance.begin() + n, by_distance.end());
+    int support = 0;
+    for (size_t k = 0; k < n; ++k) {
+      const auto [distance_sq, j] = by_distance[k];
+      if (std::abs(disparity[i] - disparity[j]) <= gradient * std::sqrt(distance_sq)) ++support;
+    }
+    supported[i] = support >= std::min<int>(min_support, static_cast<int>(n));
+  }
+  return supported;
+}
+
 }  // namespace
 
 double EpipolarDistancePx(const cv::Matx33d& F, const cv::Point2d& left_px,
@@ -58,6 +90,9 @@ Status GeometricFilterOptions::Check() const {
       CheckRange("fundamental_confidence", fundamental_confidence, 0.0, 1.0),
       CheckAtLeast("fundamental_max_iterations", fundamental_max_iterations, 1),
       CheckAtLeast("fundamental_refits", fundamental_refits, 0),
+      CheckAtLeast("neighbour_count", neighbour_count, 1),
+      CheckAtLeast("min_neighbour_support", min_neighbour_support, 1),
+      CheckPositive("max_disparity_gradient", max_disparity_gradient),
   });
   if (!s.ok()) return s;
   return subpixel.Check().WithPrefix("subpixel.");
@@ -148,6 +183,19 @@ GeometricFilterResult FilterMatches(const StereoRig& rig, const std::vector<cv::
     });
     const std::vector<cv::Point2d> refined_px = rig.RectifiedToRight(refined_rect);
     for (size_t k = 0; k < refined.size(); ++k) r.right_px[refined[k]] = refined_px[k];
+  }
+
+  if (options.use_neighbours) {
+    std::vector<double> disparity(left_px.size());
+    for (size_t i = 0; i < disparity.size(); ++i) {
+      disparity[i] = options.subpixel.enabled && r.status[i] == MatchStatus::kKept
+                         ? r.subpixel[i].disparity_px
+                         : left_rect[i].x - right_rect[i].x;
+    }
+    const std::vector<uint8_t> supported =
+        NeighbourSupport(left_rect, disparity, r.status, options.neighbour_count,
+                         options.min_neighbour_support, options.max_disparity_gradient);
+    RunStage(MatchStatus::kNeighbours, r, [&](size_t i) { return supported[i] != 0; });
   }
   return r;
 }

@@ -9,6 +9,8 @@
 //   depth_range     depth in the left camera within [min, max] metres
 //   reprojection    reprojection error of the linear triangulation (worse view), original pixels
 //   subpixel        disparity refinement on the rectified pair (subpixel.h); a failure drops it
+//   neighbours      disparity-gradient support: among the nearest kept matches in the left
+//                   image, enough must agree, |d_i - d_j| <= max_disparity_gradient * |p_i - p_j|
 // Uncalibrated: RANSAC on the fundamental matrix (cv::findFundamentalMat), then least-squares
 // refits on the inliers.
 
@@ -35,8 +37,9 @@ enum class MatchStatus {
   kReprojection,
   kSubpixel,
   kFundamental,
+  kNeighbours,
 };
-constexpr std::array<EnumName<MatchStatus>, 8> kMatchStatusNames{{
+constexpr std::array<EnumName<MatchStatus>, 9> kMatchStatusNames{{
     {MatchStatus::kKept, "kept"},
     {MatchStatus::kEpipolar, "epipolar"},
     {MatchStatus::kDisparityRange, "disparity_range"},
@@ -45,6 +48,7 @@ constexpr std::array<EnumName<MatchStatus>, 8> kMatchStatusNames{{
     {MatchStatus::kReprojection, "reprojection"},
     {MatchStatus::kSubpixel, "subpixel"},
     {MatchStatus::kFundamental, "fundamental"},
+    {MatchStatus::kNeighbours, "neighbours"},
 }};
 constexpr std::span<const EnumName<MatchStatus>> EnumNames(MatchStatus) {
   return kMatchStatusNames;
@@ -74,8 +78,18 @@ struct GeometricFilterOptions {
   int fundamental_max_iterations = 2000;
   // Least-squares refits of F on the inliers after RANSAC, each followed by re-classification.
   int fundamental_refits = 2;
-  // Sub-pixel disparity refinement, last stage (needs the rectified pair).
+  // Sub-pixel disparity refinement (needs the rectified pair).
   SubpixelOptions subpixel;
+  // Last stage: a match must be supported by its neighbours in the left image, i.e. enough of
+  // its nearest kept matches obey the disparity-gradient limit with it (a lone wrong match
+  // jumps in disparity; a surface, even a steep one, does not).
+  bool use_neighbours = true;
+  // How many nearest kept matches (rectified left positions) are asked (>= 1).
+  int neighbour_count = 8;
+  // Of those, how many must agree; fewer neighbours than this means all must agree (>= 1).
+  int min_neighbour_support = 4;
+  // Disparity-gradient limit |d_i - d_j| / |p_i - p_j| of agreeing neighbours (> 0).
+  double max_disparity_gradient = 0.3;
 
   Status Check() const;
   template <typename V>
@@ -96,6 +110,10 @@ struct GeometricFilterOptions {
     v("fundamental_max_iterations", fundamental_max_iterations);
     v("fundamental_refits", fundamental_refits);
     v("subpixel", subpixel);
+    v("use_neighbours", use_neighbours);
+    v("neighbour_count", neighbour_count);
+    v("min_neighbour_support", min_neighbour_support);
+    v("max_disparity_gradient", max_disparity_gradient);
   }
 };
 

@@ -133,6 +133,7 @@ Status SubpixelOptions::Check() const {
       CheckAtLeast("max_vertical_offset_px", max_vertical_offset_px, 0.0),
       CheckRange("center_window_radius_px", center_window_radius_px, 1, window_radius_px),
       CheckPositive("max_center_disagreement_px", max_center_disagreement_px),
+      CheckRange("center_window_min_zncc", center_window_min_zncc, -1.0, 1.0),
   });
 }
 
@@ -310,8 +311,10 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
       const double curv = c[k_best - 1] - 2 * c[k_best] + c[k_best + 1];
       if (curv < 0) small_d += 0.5 * (c[k_best - 1] - c[k_best + 1]) / curv;
     }
-    if (k_best == 0 || k_best == 2 * s ||
-        std::abs(small_d - d) > options.max_center_disagreement_px) {
+    // A small window that correlates weakly even at its best (noise, haze) cannot judge.
+    const bool judges = c[k_best] >= options.center_window_min_zncc;
+    if (judges && (k_best == 0 || k_best == 2 * s ||
+                   std::abs(small_d - d) > options.max_center_disagreement_px)) {
       out.status = SubpixelStatus::kDepthEdge;
       return out;
     }

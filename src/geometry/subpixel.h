@@ -56,6 +56,10 @@ constexpr std::span<const EnumName<SubpixelStatus>> EnumNames(SubpixelStatus) {
 struct SubpixelOptions {
   // Refine matches (needs the rectified pair).
   bool enabled = true;
+  // Refine on the enhanced images the features were found on instead of the grey originals (the
+  // pair pipeline reads this). Off: CLAHE maps the two views differently, which biased the
+  // sample dive's depths by +6 mm.
+  bool on_enhanced = false;
   // Final sub-pixel step after the ZNCC search.
   SubpixelMethod method = SubpixelMethod::kLucasKanade;
   // Half size of the square matching window, pixels (window 2r+1).
@@ -79,6 +83,9 @@ struct SubpixelOptions {
   bool check_center_window = true;
   int center_window_radius_px = 2;
   double max_center_disagreement_px = 0.5;
+  // The small window judges only where its own best ZNCC reaches this, in [-1, 1]: in noise or
+  // haze a 5x5 window's peak wanders and would reject good matches (-1: always judges).
+  double center_window_min_zncc = 0.8;
   // affine_lucas_kanade: largest |disparity change per pixel| before the fit counts as diverged.
   double max_disparity_gradient = 0.5;
 
@@ -86,6 +93,7 @@ struct SubpixelOptions {
   template <typename V>
   void Visit(V& v) {
     v("enabled", enabled);
+    v("on_enhanced", on_enhanced);
     v("method", method);
     v("window_radius_px", window_radius_px);
     v("search_radius_px", search_radius_px);
@@ -98,6 +106,7 @@ struct SubpixelOptions {
     v("check_center_window", check_center_window);
     v("center_window_radius_px", center_window_radius_px);
     v("max_center_disagreement_px", max_center_disagreement_px);
+    v("center_window_min_zncc", center_window_min_zncc);
     v("max_disparity_gradient", max_disparity_gradient);
   }
 };

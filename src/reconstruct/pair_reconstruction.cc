@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <utility>
 
 namespace reefmesh {
@@ -37,6 +38,13 @@ cv::Vec3b ColorAt(const cv::Mat& image, const cv::Point2d& p) {
     return {to8(c[0]), to8(c[1]), to8(c[2])};
   }
   return image.at<cv::Vec3b>(y, x);
+}
+
+std::vector<cv::Point2d> KeypointPositions(const Features& features) {
+  std::vector<cv::Point2d> px;
+  px.reserve(features.keypoints.size());
+  for (const cv::KeyPoint& k : features.keypoints) px.emplace_back(k.pt);
+  return px;
 }
 
 }  // namespace
@@ -98,9 +106,10 @@ PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
   Features right_features = DetectFeatures(right_enh, options.features);
   const double detect_ms = t_detect.ElapsedMs();
 
-  PairResult r =
-      ReconstructFromFeatures(left, right, left_gray, right_gray, std::move(left_features),
-                              std::move(right_features), calibration, options);
+  const bool on_enhanced = options.filters.subpixel.on_enhanced;
+  PairResult r = ReconstructFromFeatures(
+      left, right, on_enhanced ? left_enh : left_gray, on_enhanced ? right_enh : right_gray,
+      std::move(left_features), std::move(right_features), calibration, options);
   r.timings.enhance_ms = enhance_ms;
   r.timings.detect_ms = detect_ms;
   return r;
@@ -118,7 +127,17 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
   r.right = std::move(right_features);
 
   StageTimer t_match;
-  r.matching = MatchFeatures(r.left, r.right, options.match);
+  std::optional<StereoRig> rig;
+  if (calibration != nullptr) rig.emplace(*calibration, options.rectification);
+  if (rig && options.match.epipolar_guided) {
+    const std::vector<cv::Point2d> left_rect = rig->LeftToRectified(KeypointPositions(r.left));
+    const std::vector<cv::Point2d> right_rect = rig->RightToRectified(KeypointPositions(r.right));
+    const EpipolarBand band{left_rect, right_rect, options.filters.min_disparity_px,
+                            options.filters.max_disparity_px};
+    r.matching = MatchFeaturesInBand(r.left, r.right, band, options.match);
+  } else {
+    r.matching = MatchFeatures(r.left, r.right, options.match);
+  }
   r.outlier_rule = ApplyOutlierRule(r.matching.matches, r.left.keypoints, r.right.keypoints,
                                     options.outlier_rule);
   r.timings.match_ms = t_match.ElapsedMs();
@@ -138,10 +157,9 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
     r.status = r.filters.num_kept() > 0 ? PairStatus::kUncalibrated : PairStatus::kNoMatches;
     return r;
   }
-  const StereoRig rig(*calibration, options.rectification);
   RectifiedPair rectified;
-  if (options.filters.subpixel.enabled) rectified = RectifyPair(rig, left_gray, right_gray);
-  r.filters = FilterMatches(rig, left_px, right_px, options.filters,
+  if (options.filters.subpixel.enabled) rectified = RectifyPair(*rig, left_gray, right_gray);
+  r.filters = FilterMatches(*rig, left_px, right_px, options.filters,
                             options.filters.subpixel.enabled ? &rectified : nullptr);
   r.timings.filter_ms = t_filter.ElapsedMs();
 
@@ -151,7 +169,7 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
     r.left_px.push_back(r.filters.left_px[k]);
     r.right_px.push_back(r.filters.right_px[k]);
   }
-  r.triangulation = Triangulate(rig, r.left_px, r.right_px, options.triangulate);
+  r.triangulation = Triangulate(*rig, r.left_px, r.right_px, options.triangulate);
   r.colors.reserve(r.left_px.size());
   for (const cv::Point2d& p : r.left_px) r.colors.push_back(ColorAt(left, p));
   r.timings.triangulate_ms = t_tri.ElapsedMs();

@@ -112,9 +112,10 @@ void CheckPairImages(const cv::Mat& left, const cv::Mat& right,
                      const StereoCalibration* calibration);
 
 // Everything after detection: matching, the paper's rule, geometric filters (sub-pixel refinement
-// on `left_gray` / `right_gray`, the grey 8-bit originals from ToGray8), triangulation and the
-// surface. `left` and `right` are the original images (colours). Fills every timing but
-// enhance_ms and detect_ms. ReconstructPair = ToGray8 + Enhance + DetectFeatures + this.
+// on `left_gray` / `right_gray`: the enhanced grey images when filters.subpixel.on_enhanced, else
+// the grey 8-bit originals from ToGray8), triangulation and the surface. `left` and `right` are
+// the original images (colours). Fills every timing but enhance_ms and detect_ms.
+// ReconstructPair = ToGray8 + Enhance + DetectFeatures + this.
 PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
                                    const cv::Mat& left_gray, const cv::Mat& right_gray,
                                    Features left_features, Features right_features,

@@ -121,7 +121,8 @@ Status TwoViewOptions::Check() const {
 Status BundleAdjustmentOptions::Check() const {
   return FirstError({CheckAtLeast("window_pairs", window_pairs, 2),
                      CheckAtLeast("max_iterations", max_iterations, 1),
-                     CheckPositive("huber_px", huber_px)});
+                     CheckPositive("huber_px", huber_px),
+                     CheckPositive("max_landmark_depth_m", max_landmark_depth_m)});
 }
 
 Status MapOptions::Check() const {
@@ -536,8 +537,23 @@ void MapBuilder::Adjust() {
   MapSegment& segment = segments_.back();
   for (Window::Pair& wp : w.pairs)
     segment.pairs[wp.slot].world_from_left = WorldFromCamFromParams(wp.cam_from_world);
-  for (const auto& [id, p] : points)
-    w.landmarks.at(id).point_in_world = Eigen::Vector3d(p[0], p[1], p[2]);
+  for (const auto& [id, p] : points) {
+    Window::Landmark& l = w.landmarks.at(id);
+    l.point_in_world = Eigen::Vector3d(p[0], p[1], p[2]);
+    bool in_range = true;
+    for (const auto& [slot, kp] : l.track) {
+      const Window::Pair* wp = w.Find(slot);
+      if (!wp) continue;
+      const double z =
+          (WorldFromCamFromParams(wp->cam_from_world).inverse() * l.point_in_world).z();
+      if (!(z > 0 && z <= options_.bundle_adjustment.max_landmark_depth_m)) in_range = false;
+    }
+    if (in_range) continue;
+    for (const auto& [slot, kp] : l.track) {
+      if (Window::Pair* wp = w.Find(slot)) wp->landmark_of_keypoint[kp] = -1;
+    }
+    w.landmarks.erase(id);
+  }
 }
 
 void MapBuilder::Retire(bool all) {

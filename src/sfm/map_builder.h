@@ -101,6 +101,9 @@ struct BundleAdjustmentOptions {
   int max_iterations = 15;
   // Huber loss scale, pixels: observations beyond it count linearly, not quadratically.
   double huber_px = 1.0;
+  // A landmark the adjustment moves behind a camera that sees it or farther than this from it is
+  // dropped: a point whose rays are nearly parallel can run off along them (> 0).
+  double max_landmark_depth_m = 30.0;
 
   Status Check() const;
   template <typename V>
@@ -109,6 +112,7 @@ struct BundleAdjustmentOptions {
     v("window_pairs", window_pairs);
     v("max_iterations", max_iterations);
     v("huber_px", huber_px);
+    v("max_landmark_depth_m", max_landmark_depth_m);
   }
 };
 

@@ -48,10 +48,11 @@ struct VisualSyncOptions {
     FeatureOptions f;
     f.sift.max_features = 1000;
     f.sift.downscale = 2.0;
+    f.sift.min_keypoints_per_mpx = 0;  // a budget of 1000 would always look like haze
     return f;
   }();
-  // Descriptor matching.
-  MatchOptions match;
+  // Descriptor matching (ratio test only: sync scores many offsets and needs speed, not purity).
+  MatchOptions match{.cross_check = false};
 
   Status Check() const;
   template <typename V>

@@ -76,6 +76,27 @@ TEST(DetectFeaturesTest, DescriptorTypesAndNorms) {
   EXPECT_THROW(DescriptorNorm(cv::Mat(2, 8, CV_16UC1)), InputError);
 }
 
+TEST(DetectFeaturesTest, SiftDetectsAgainWithALowerThresholdOnlyWhenKeypointsAreScarce) {
+  const cv::Mat image = Texture(240, 320);
+  // The same texture at a tenth of its contrast, as haze leaves it.
+  cv::Mat hazy;
+  image.convertTo(hazy, CV_8U, 0.1, 115);
+  FeatureOptions once;
+  once.sift.min_keypoints_per_mpx = 0;
+  const FeatureOptions retry;  // the defaults retry below 2000 keypoints per megapixel
+  const double mpx = image.total() * 1e-6;
+  const size_t clear_once = DetectFeatures(image, once).keypoints.size();
+  ASSERT_GT(clear_once, retry.sift.min_keypoints_per_mpx * mpx);
+  EXPECT_EQ(DetectFeatures(image, retry).keypoints.size(), clear_once);
+  const size_t hazy_once = DetectFeatures(hazy, once).keypoints.size();
+  ASSERT_LT(hazy_once, retry.sift.min_keypoints_per_mpx * mpx);
+  FeatureOptions lower = once;
+  lower.sift.contrast_threshold *= retry.sift.low_contrast_factor;
+  const Features hazy_retry = DetectFeatures(hazy, retry);
+  EXPECT_GT(hazy_retry.keypoints.size(), 2 * hazy_once);
+  EXPECT_EQ(hazy_retry.keypoints.size(), DetectFeatures(hazy, lower).keypoints.size());
+}
+
 TEST(DetectFeaturesTest, SiftMaxFeaturesIsABudget) {
   const cv::Mat image = Texture(240, 320);
   const size_t all = DetectFeatures(image, OfType(FeatureType::kSift)).keypoints.size();

@@ -179,6 +179,115 @@ TEST(MatchFeaturesTest, RejectsBrokenContracts) {
   EXPECT_THROW(MatchFeatures(sift, sift, bad), InputError);
 }
 
+// Hand-made features: one keypoint per position, descriptor rows as given (CV_32F).
+Features MakeFeatures(const std::vector<cv::Point2f>& positions,
+                      const std::vector<std::vector<float>>& descriptors) {
+  Features f;
+  for (const cv::Point2f& p : positions) f.keypoints.emplace_back(p, 4.0f);
+  f.descriptors = cv::Mat(static_cast<int>(descriptors.size()), 2, CV_32F);
+  for (size_t i = 0; i < descriptors.size(); ++i) {
+    f.descriptors.at<float>(static_cast<int>(i), 0) = descriptors[i][0];
+    f.descriptors.at<float>(static_cast<int>(i), 1) = descriptors[i][1];
+  }
+  return f;
+}
+
+std::vector<cv::Point2d> Positions(const Features& f) {
+  std::vector<cv::Point2d> p;
+  for (const cv::KeyPoint& k : f.keypoints) p.emplace_back(k.pt);
+  return p;
+}
+
+TEST(MatchFeaturesInBandTest, OnlyCandidatesInTheBandAndDisparityRangeAreCompared) {
+  // Left 0 at row 100: its exact descriptor twin sits 5 rows away (outside a 2 px band); inside
+  // the band are a far descriptor at disparity 20 and a near one at negative disparity.
+  const Features left = MakeFeatures({{200, 100}}, {{0, 0}});
+  const Features right =
+      MakeFeatures({{180, 105}, {180, 101}, {210, 100}}, {{0, 0}, {3, 0}, {1, 0}});
+  const std::vector<cv::Point2d> lp = Positions(left), rp = Positions(right);
+  MatchOptions o;
+  o.ratio_test = false;
+  const MatchResult r = MatchFeaturesInBand(left, right, {lp, rp, 0.0, 1000.0}, o);
+  ASSERT_EQ(r.matches.size(), 1u);
+  EXPECT_EQ(r.matches[0].trainIdx, 1);
+  EXPECT_FLOAT_EQ(r.matches[0].distance, 3.0f);
+  // Allowing negative disparities brings the nearer candidate in.
+  const MatchResult negative = MatchFeaturesInBand(left, right, {lp, rp, -50.0, 1000.0}, o);
+  ASSERT_EQ(negative.matches.size(), 1u);
+  EXPECT_EQ(negative.matches[0].trainIdx, 2);
+  // A band wide enough for the twin finds it.
+  o.guided_band_px = 6;
+  const MatchResult wide = MatchFeaturesInBand(left, right, {lp, rp, 0.0, 1000.0}, o);
+  ASSERT_EQ(wide.matches.size(), 1u);
+  EXPECT_EQ(wide.matches[0].trainIdx, 0);
+}
+
+TEST(MatchFeaturesInBandTest, RatioTestIgnoresLookAlikesOutsideTheBand) {
+  // Right 0 is the true match in the band; right 1 is a look-alike 50 rows away that makes the
+  // global ratio test fail.
+  const Features left = MakeFeatures({{300, 50}}, {{0, 0}});
+  const Features right = MakeFeatures({{280, 50.5f}, {280, 100}}, {{1, 0}, {0, 1.1f}});
+  const std::vector<cv::Point2d> lp = Positions(left), rp = Positions(right);
+  const MatchOptions o;
+  EXPECT_TRUE(MatchFeatures(left, right, o).matches.empty());
+  const MatchResult r = MatchFeaturesInBand(left, right, {lp, rp, 0.0, 1000.0}, o);
+  ASSERT_EQ(r.matches.size(), 1u);
+  EXPECT_EQ(r.matches[0].trainIdx, 0);
+  // Two look-alikes inside the band are ambiguous.
+  const Features crowded = MakeFeatures({{280, 50.5f}, {250, 49}}, {{1, 0}, {0, 1.1f}});
+  const std::vector<cv::Point2d> cp = Positions(crowded);
+  const MatchResult a = MatchFeaturesInBand(left, crowded, {lp, cp, 0.0, 1000.0}, o);
+  EXPECT_TRUE(a.matches.empty());
+  EXPECT_EQ(a.counts.nearest, 1);
+  EXPECT_EQ(a.counts.after_ratio, 0);
+}
+
+TEST(MatchFeaturesInBandTest, CrossCheckUsesTheRightKeypointsBandCandidates) {
+  // Both left keypoints want right 0; left 1 is nearer in descriptor space, so left 0 loses.
+  const Features left = MakeFeatures({{100, 10}, {120, 11}}, {{0, 0}, {2, 0}});
+  const Features right = MakeFeatures({{90, 10}}, {{1.8f, 0}});
+  const std::vector<cv::Point2d> lp = Positions(left), rp = Positions(right);
+  MatchOptions o;
+  o.cross_check = true;
+  const MatchResult r = MatchFeaturesInBand(left, right, {lp, rp, 0.0, 1000.0}, o);
+  ASSERT_EQ(r.matches.size(), 1u);
+  EXPECT_EQ(r.matches[0].queryIdx, 1);
+  EXPECT_EQ(r.counts.after_ratio, 2);
+  EXPECT_EQ(r.counts.after_cross, 1);
+}
+
+TEST(MatchFeaturesInBandTest, UnboundedBandEqualsBruteForce) {
+  const cv::Mat image = Texture(200, 260);
+  cv::Mat shifted;
+  cv::warpAffine(image, shifted, cv::Matx23d(1, 0, -7, 0, 1, 0), image.size(), cv::INTER_LINEAR,
+                 cv::BORDER_REFLECT);
+  for (FeatureType type : {FeatureType::kSift, FeatureType::kOrb}) {
+    const Features l = DetectFeatures(image, OfType(type));
+    const Features r = DetectFeatures(shifted, OfType(type));
+    MatchOptions o;
+    o.cross_check = true;
+    o.guided_band_px = 1e9;
+    const MatchResult brute = MatchFeatures(l, r, o);
+    const MatchResult band = MatchFeaturesInBand(l, r, {Positions(l), Positions(r), -1e9, 1e9}, o);
+    ASSERT_GT(brute.matches.size(), 20u);
+    EXPECT_EQ(band.counts.after_ratio, brute.counts.after_ratio);
+    ASSERT_EQ(band.matches.size(), brute.matches.size());
+    for (size_t k = 0; k < brute.matches.size(); ++k) {
+      EXPECT_EQ(band.matches[k].queryIdx, brute.matches[k].queryIdx);
+      EXPECT_EQ(band.matches[k].trainIdx, brute.matches[k].trainIdx);
+      EXPECT_NEAR(band.matches[k].distance, brute.matches[k].distance, 1e-3);
+    }
+  }
+}
+
+TEST(MatchFeaturesInBandTest, RejectsPositionListsOfTheWrongLength) {
+  const Features l = MakeFeatures({{1, 1}, {2, 2}}, {{0, 0}, {1, 1}});
+  const std::vector<cv::Point2d> one{{1, 1}};
+  const std::vector<cv::Point2d> two = Positions(l);
+  EXPECT_THROW(MatchFeaturesInBand(l, l, {one, two, 0.0, 10.0}, MatchOptions{}), InputError);
+  EXPECT_THROW(MatchFeaturesInBand(l, l, {two, one, 0.0, 10.0}, MatchOptions{}), InputError);
+}
+
 TEST(MatchOptionsTest, CheckNamesKeyAndValue) {
   EXPECT_TRUE(MatchOptions{}.Check().ok());
   MatchOptions o;
@@ -190,6 +299,9 @@ TEST(MatchOptionsTest, CheckNamesKeyAndValue) {
   o = {};
   o.flann_checks = 0;
   EXPECT_NE(o.Check().message().find("flann_checks = 0"), std::string::npos);
+  o = {};
+  o.guided_band_px = 0;
+  EXPECT_NE(o.Check().message().find("guided_band_px = 0"), std::string::npos);
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "synthetic_rig.h"
@@ -10,12 +11,15 @@ namespace reefmesh {
 namespace {
 
 using testing::AddNoise;
+using testing::InImage;
 using testing::RandomScene;
 using testing::SyntheticCalibration;
 
+// The screening stages only: random scenes have no surface for the neighbour stage to check.
 GeometricFilterOptions NoRefinement() {
   GeometricFilterOptions o;
   o.subpixel.enabled = false;
+  o.use_neighbours = false;
   return o;
 }
 
@@ -77,6 +81,60 @@ TEST(GeometricFilterTest, DropsInjectedOutliersAtTheirStageAndKeepsInliers) {
   EXPECT_EQ(r.stages[5].remaining, 400);
   EXPECT_EQ(r.num_kept(), 400);
   EXPECT_EQ(r.kept_indices().size(), 400u);
+}
+
+TEST(GeometricFilterTest, NeighbourStageDropsDisparityJumpsOffASurface) {
+  const StereoRig rig(SyntheticCalibration());
+  // A tilted, gently curved seafloor 1.5-2.5 m below the rig, seen on a 30 px grid.
+  std::vector<cv::Point2d> left, right;
+  std::vector<bool> injected;
+  for (int v = 40; v < 700; v += 30) {
+    for (int u = 40; u < 1240; u += 30) {
+      const double x = (u - 640.5) / 800.0, y = (v - 359.5) / 805.0;
+      const double z = 2.0 + 0.4 * x + 0.1 * std::sin(3 * y);
+      const cv::Vec3d X(x * z, y * z, z);
+      const cv::Point2d l = rig.ProjectLeft({X})[0], r = rig.ProjectRight({X})[0];
+      if (!InImage(l, rig.calibration(), 10) || !InImage(r, rig.calibration(), 10)) continue;
+      left.push_back(l);
+      right.push_back(r);
+      injected.push_back(false);
+    }
+  }
+  const int surface = static_cast<int>(left.size());
+  ASSERT_GT(surface, 500);
+  // Wrong matches on the epipolar line, 15-40 px off in disparity (a wrong look-alike), at
+  // distinct places.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> jump(15.0, 40.0);
+  for (int k = 0; k < 40; ++k) {
+    const int i = (k * 37) % surface;
+    const cv::Point2d l = left[i] + cv::Point2d(7, 11);
+    const cv::Point2d l_rect = rig.LeftToRectified({l})[0];
+    const cv::Point2d r_rect = rig.RightToRectified({right[i]})[0];
+    const double true_disparity = rig.LeftToRectified({left[i]})[0].x - r_rect.x;
+    left.push_back(l);
+    right.push_back(rig.RectifiedToRight({{l_rect.x - true_disparity - jump(rng), l_rect.y}})[0]);
+    injected.push_back(true);
+  }
+  GeometricFilterOptions o = NoRefinement();
+  o.use_neighbours = true;
+  const GeometricFilterResult r = FilterMatches(rig, left, right, o);
+  ASSERT_EQ(r.stages.back().name, "neighbours");
+  int dropped_injected = 0, dropped_surface = 0;
+  for (size_t i = 0; i < left.size(); ++i) {
+    if (r.status[i] == MatchStatus::kNeighbours)
+      (injected[i] ? dropped_injected : dropped_surface)++;
+    if (injected[i]) {
+      EXPECT_NE(r.status[i], MatchStatus::kKept) << i;
+    }
+  }
+  EXPECT_EQ(dropped_injected, 40);
+  EXPECT_EQ(dropped_surface, 0);
+  // Switched off, the stage neither runs nor drops.
+  o.use_neighbours = false;
+  const GeometricFilterResult off = FilterMatches(rig, left, right, o);
+  EXPECT_NE(off.stages.back().name, "neighbours");
+  EXPECT_EQ(off.num_kept(), static_cast<int>(left.size()));
 }
 
 TEST(GeometricFilterTest, PositiveDepthAndReprojectionStagesWorkAlone) {

@@ -74,6 +74,55 @@ TEST(SubpixelTest, ReportsFailures) {
       << EnumToString(s);
 }
 
+// Left columns below `edge` show a plane at disparity d_near, the rest one at d_far.
+RectifiedPair DepthEdgePair(double d_near, double d_far, int edge, cv::Size size = {200, 120}) {
+  RectifiedPair p{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
+  for (int y = 0; y < size.height; ++y) {
+    for (int x = 0; x < size.width; ++x) {
+      p.left.at<float>(y, x) = static_cast<float>(Texture(x, y));
+      // Right pixel x shows the left pixel x + d of whichever surface lands there.
+      const double xl_near = x + d_near, xl_far = x + d_far;
+      const double xl = xl_far >= edge ? xl_far : xl_near;
+      p.right.at<float>(y, x) = static_cast<float>(Texture(xl, y));
+    }
+  }
+  return p;
+}
+
+TEST(SubpixelTest, SmallWindowJudgesOnlyWhereItCorrelates) {
+  const RectifiedPair pair = DepthEdgePair(12.0, 10.5, 100);
+  SubpixelOptions always;
+  always.center_window_min_zncc = -1;
+  // Find left points next to the edge that the depth-edge check rejects when it always judges.
+  std::vector<int> rejected;
+  for (int x = 85; x <= 115; ++x) {
+    const double start = x < 100 ? 12.0 : 10.5;
+    if (RefineDisparity(pair, {static_cast<double>(x), 60}, start, always).status ==
+        SubpixelStatus::kDepthEdge) {
+      rejected.push_back(x);
+    }
+  }
+  ASSERT_FALSE(rejected.empty());
+  // A gate no small window can pass turns the check off for exactly those points.
+  SubpixelOptions never = always;
+  never.center_window_min_zncc = 1.0;
+  for (int x : rejected) {
+    const double start = x < 100 ? 12.0 : 10.5;
+    EXPECT_NE(RefineDisparity(pair, {static_cast<double>(x), 60}, start, never).status,
+              SubpixelStatus::kDepthEdge)
+        << x;
+  }
+  // On clean texture the small window correlates well, so the default gate still judges.
+  const SubpixelOptions defaults;
+  int judged = 0;
+  for (int x : rejected) {
+    const double start = x < 100 ? 12.0 : 10.5;
+    judged += RefineDisparity(pair, {static_cast<double>(x), 60}, start, defaults).status ==
+              SubpixelStatus::kDepthEdge;
+  }
+  EXPECT_GT(judged, 0);
+}
+
 TEST(SubpixelTest, RectifyPairOfAnIdealRigIsTheIdentity) {
   StereoCalibration c;
   c.image_width = 200;
