@@ -299,6 +299,25 @@ TEST_F(MapBuilderTest, BundleAdjustmentLowersThePointError) {
   }
 }
 
+// A landmark the adjustment moves beyond max_landmark_depth_m (or behind a camera) is dropped,
+// not fused: with the limit below the floor's 2 m every adjusted landmark goes.
+TEST_F(MapBuilderTest, AdjustedLandmarksBeyondTheDepthLimitAreDropped) {
+  const std::vector<Observation> obs = ObserveAll(rig_, scene_, 0.25);
+  MapOptions near;
+  near.bundle_adjustment.max_landmark_depth_m = 1.5;
+  const MapRun defaults = Feed(rig_, obs), cut = Feed(rig_, obs, near);
+  ASSERT_EQ(defaults.builder->num_segments(), 1);
+  const MapSegment& all = defaults.builder->segment(0);
+  // Without landmarks later pairs may lose tracking and start segments: count them all.
+  size_t kept = 0;
+  for (int k = 0; k < cut.builder->num_segments(); ++k)
+    kept += cut.builder->segment(k).points.size();
+  std::cout << "landmarks: " << all.points.size() << " with the 30 m limit, " << kept
+            << " with 1.5 m\n";
+  ASSERT_GT(all.points.size(), 1000u);
+  EXPECT_LT(kept, all.points.size() / 10);
+}
+
 // The strip of the left image that the right camera never sees has no stereo depth; two
 // consecutive left images triangulate it, with the registered poses as the baseline.
 TEST_F(MapBuilderTest, TwoViewLandmarksFillTheStripTheRightCameraMisses) {
