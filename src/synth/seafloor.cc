@@ -292,6 +292,11 @@ void FinishHeightGrid(HeightGrid& grid) {
   grid.tile_rows = (grid.rows - 1 + kT - 1) / kT;
   grid.tile_max_m.assign(static_cast<size_t>(grid.tile_cols) * grid.tile_rows,
                          -std::numeric_limits<float>::infinity());
+  constexpr int kB = HeightGrid::kBlockCells;
+  grid.block_cols = (grid.cols - 1 + kB - 1) / kB;
+  grid.block_rows = (grid.rows - 1 + kB - 1) / kB;
+  grid.block_max_m.assign(static_cast<size_t>(grid.block_cols) * grid.block_rows,
+                          -std::numeric_limits<float>::infinity());
   grid.min_z_m = std::numeric_limits<float>::infinity();
   grid.max_z_m = -std::numeric_limits<float>::infinity();
   for (int r = 0; r < grid.rows; ++r) {
@@ -303,6 +308,13 @@ void FinishHeightGrid(HeightGrid& grid) {
       for (int tr = std::max(0, (r - 1) / kT); tr <= std::min(grid.tile_rows - 1, r / kT); ++tr) {
         for (int tc = std::max(0, (c - 1) / kT); tc <= std::min(grid.tile_cols - 1, c / kT); ++tc) {
           float& m = grid.tile_max_m[static_cast<size_t>(tr) * grid.tile_cols + tc];
+          m = std::max(m, z);
+        }
+      }
+      for (int br = std::max(0, (r - 1) / kB); br <= std::min(grid.block_rows - 1, r / kB); ++br) {
+        for (int bc = std::max(0, (c - 1) / kB); bc <= std::min(grid.block_cols - 1, c / kB);
+             ++bc) {
+          float& m = grid.block_max_m[static_cast<size_t>(br) * grid.block_cols + bc];
           m = std::max(m, z);
         }
       }
@@ -371,7 +383,8 @@ std::optional<RayHit> IntersectRay(const HeightGrid& grid, const Eigen::Vector3d
     return std::min(tx, ty);
   };
   constexpr int kT = HeightGrid::kTileCells;
-  const double tile_m = kT * s;
+  constexpr int kB = HeightGrid::kBlockCells;
+  const double tile_m = kT * s, block_m = kB * s;
   while (t <= t_end) {
     const Eigen::Vector3d p = o + t * d;
     if (p.x() < x_lo || p.x() > x_hi || p.y() < y_lo || p.y() > y_hi) return std::nullopt;
@@ -382,6 +395,14 @@ std::optional<RayHit> IntersectRay(const HeightGrid& grid, const Eigen::Vector3d
     const double t_tile = exit_t(tx0, tx0 + tile_m, ty0, ty0 + tile_m);
     if (o.z() + d.z() * t_tile > grid.tile_max_m[static_cast<size_t>(tr) * grid.tile_cols + tc]) {
       t = t_tile + kNudge;  // the ray stays above this whole tile
+      continue;
+    }
+    const int bc = c / kB, br = r / kB;
+    const double bx0 = x_lo + bc * block_m, by0 = y_lo + br * block_m;
+    const double t_block = exit_t(bx0, bx0 + block_m, by0, by0 + block_m);
+    if (o.z() + d.z() * t_block >
+        grid.block_max_m[static_cast<size_t>(br) * grid.block_cols + bc]) {
+      t = t_block + kNudge;  // above this whole block
       continue;
     }
     // Exact intersection with the bilinear patch of cell (c, r) over [t, t_cell].

@@ -72,6 +72,12 @@ struct HeightGrid {
   static constexpr int kTileCells = 16;
   int tile_cols = 0, tile_rows = 0;
   std::vector<float> tile_max_m;
+  // The same per block of kBlockCells x kBlockCells cells: a second, finer skip level inside a
+  // tile that the ray enters below its maximum (most of a ray's cell steps were spent there).
+  static constexpr int kBlockCells = 4;
+  static_assert(kTileCells % kBlockCells == 0, "blocks tile the tiles");
+  int block_cols = 0, block_rows = 0;
+  std::vector<float> block_max_m;
   float min_z_m = 0, max_z_m = 0;
 
   double At(int c, int r) const { return z_m[static_cast<size_t>(r) * cols + c]; }
@@ -102,8 +108,8 @@ AlbedoTexture MakeAlbedoTexture(const Extent& extent, double spacing_m);
 void FillAlbedoRows(const SeafloorModel& model, AlbedoTexture& texture, int row_begin, int row_end);
 
 // First intersection of the ray origin + t * direction (t > 0) with the bilinear surface of the
-// grid: exact per cell (a quadratic in t), with whole tiles skipped where the ray stays above
-// their maximum. Nothing when the ray leaves the grid or points upwards.
+// grid: exact per cell (a quadratic in t), with whole tiles and then blocks skipped where the ray
+// stays above their maximum. Nothing when the ray leaves the grid or points upwards.
 struct RayHit {
   double t = 0;
   Eigen::Vector3d point_m;
