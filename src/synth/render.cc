@@ -67,33 +67,39 @@ void RenderRadianceRows(const Scene& scene, const CameraModel& camera,
   std::vector<std::array<Lamp, 2>> lamps;
   for (const ViewPose& p : poses) lamps.push_back(Lamps(w, p.world_from_left, 0.0));
   const double inv_poses = 1.0 / static_cast<double>(poses.size());
-  for (int v = row_begin; v < row_end; ++v) {
-    cv::Vec3f* out = radiance.ptr<cv::Vec3f>(v);
-    for (int u = 0; u < camera.width; ++u) {
-      const size_t i = 2 * (static_cast<size_t>(v) * camera.width + u);
-      const Eigen::Vector3d ray_in_camera(rays[i], rays[i + 1], 1.0);
-      const double cos_axis = 1.0 / ray_in_camera.norm();
-      Eigen::Array3d sum = Eigen::Array3d::Zero();
-      for (size_t k = 0; k < poses.size(); ++k) {
-        const Eigen::Isometry3d& pose = poses[k].world_from_camera;
-        const Eigen::Vector3d dir = pose.linear() * ray_in_camera * cos_axis;
-        const std::optional<RayHit> hit = IntersectRay(*scene.heights, pose.translation(), dir);
-        if (!hit) {
-          sum += backscatter;  // open water
-          continue;
+  // Column strips of kStripPixels: an image row runs across texture and grid rows (image x is
+  // cross-track), so the rows of a strip reuse the cache lines the strip's first row loaded.
+  constexpr int kStripPixels = 32;
+  for (int u_begin = 0; u_begin < camera.width; u_begin += kStripPixels) {
+    const int u_end = std::min(u_begin + kStripPixels, camera.width);
+    for (int v = row_begin; v < row_end; ++v) {
+      cv::Vec3f* out = radiance.ptr<cv::Vec3f>(v);
+      for (int u = u_begin; u < u_end; ++u) {
+        const size_t i = 2 * (static_cast<size_t>(v) * camera.width + u);
+        const Eigen::Vector3d ray_in_camera(rays[i], rays[i + 1], 1.0);
+        const double cos_axis = 1.0 / ray_in_camera.norm();
+        Eigen::Array3d sum = Eigen::Array3d::Zero();
+        for (size_t k = 0; k < poses.size(); ++k) {
+          const Eigen::Isometry3d& pose = poses[k].world_from_camera;
+          const Eigen::Vector3d dir = pose.linear() * ray_in_camera * cos_axis;
+          const std::optional<RayHit> hit = IntersectRay(*scene.heights, pose.translation(), dir);
+          if (!hit) {
+            sum += backscatter;  // open water
+            continue;
+          }
+          const Eigen::Vector3d& p = hit->point_m;
+          const Eigen::Vector3d n = scene.heights->Normal(p.x(), p.y());
+          const Eigen::Vector3f a = scene.albedo->Sample(p.x(), p.y());
+          const Eigen::Array3d irradiance = LampIrradiance(w, lamps[k], attenuation, p, n) +
+                                            ambient * (0.55 + 0.45 * std::max(0.0, n.z()));
+          const double range = hit->t;
+          sum += a.cast<double>().array() * irradiance * (-attenuation * range).exp() +
+                 backscatter * (1.0 - (-backscatter_rate * range).exp());
         }
-        const Eigen::Vector3d& p = hit->point_m;
-        const Eigen::Vector3d n = scene.heights->Normal(p.x(), p.y());
-        const Eigen::Vector3f a = scene.albedo->Sample(p.x(), p.y());
-        const Eigen::Array3d irradiance = LampIrradiance(w, lamps[k], attenuation, p, n) +
-                                          ambient * (0.55 + 0.45 * std::max(0.0, n.z()));
-        const double range = hit->t;
-        sum += a.cast<double>().array() * irradiance * (-attenuation * range).exp() +
-               backscatter * (1.0 - (-backscatter_rate * range).exp());
+        const Eigen::Array3d r = sum * inv_poses * std::pow(cos_axis, w.vignetting_power);
+        out[u] =
+            cv::Vec3f(static_cast<float>(r[0]), static_cast<float>(r[1]), static_cast<float>(r[2]));
       }
-      const Eigen::Array3d r = sum * inv_poses * std::pow(cos_axis, w.vignetting_power);
-      out[u] =
-          cv::Vec3f(static_cast<float>(r[0]), static_cast<float>(r[1]), static_cast<float>(r[2]));
     }
   }
 }
