@@ -150,6 +150,39 @@ ChapterIndex IndexOf(AVStream* stream) {
   return c;
 }
 
+using SwrPtr = std::unique_ptr<SwrContext, SwrDeleter>;
+
+// A resampler from the decoder's audio to mono float at `sample_rate`.
+SwrPtr MonoResampler(const std::string& path, const AVCodecContext& decoder, int sample_rate) {
+  AVChannelLayout in_layout;
+  if (decoder.ch_layout.order == AV_CHANNEL_ORDER_UNSPEC || decoder.ch_layout.nb_channels == 0) {
+    av_channel_layout_default(&in_layout, std::max(1, decoder.ch_layout.nb_channels));
+  } else {
+    av_channel_layout_copy(&in_layout, &decoder.ch_layout);
+  }
+  AVChannelLayout mono = AV_CHANNEL_LAYOUT_MONO;
+  SwrContext* raw_swr = nullptr;
+  const int rc = swr_alloc_set_opts2(&raw_swr, &mono, AV_SAMPLE_FMT_FLT, sample_rate, &in_layout,
+                                     decoder.sample_fmt, decoder.sample_rate, 0, nullptr);
+  av_channel_layout_uninit(&in_layout);
+  SwrPtr swr(raw_swr);
+  if (rc < 0 || swr_init(swr.get()) < 0) {
+    throw InputError(path + ": cannot resample its audio (" + AvErrorText(rc) + ")");
+  }
+  return swr;
+}
+
+// Resamples `in_count` input samples (nullptr, 0: flushes the delay) onto the end of `out`.
+void AppendResampled(SwrContext* swr, const uint8_t** in, int in_count, std::vector<float>& out) {
+  const int capacity = swr_get_out_samples(swr, in_count);
+  if (capacity <= 0) return;
+  const size_t old_size = out.size();
+  out.resize(old_size + capacity);
+  uint8_t* dst = reinterpret_cast<uint8_t*>(out.data() + old_size);
+  const int got = swr_convert(swr, &dst, capacity, in, in_count);
+  out.resize(old_size + std::max(got, 0));
+}
+
 }  // namespace
 
 struct VideoReader::Impl {
@@ -507,30 +540,10 @@ std::vector<float> ReadAudioMono(const std::vector<std::string>& chapter_paths, 
     const std::string& path = chapter_paths[k];
     const int as = av_find_best_stream(format, AVMEDIA_TYPE_AUDIO, -1, -1, nullptr, 0);
     CodecPtr decoder = OpenDecoder(path, format->streams[as], 1);
-    AVChannelLayout in_layout;
-    if (decoder->ch_layout.order == AV_CHANNEL_ORDER_UNSPEC ||
-        decoder->ch_layout.nb_channels == 0) {
-      av_channel_layout_default(&in_layout, std::max(1, decoder->ch_layout.nb_channels));
-    } else {
-      av_channel_layout_copy(&in_layout, &decoder->ch_layout);
-    }
-    AVChannelLayout mono = AV_CHANNEL_LAYOUT_MONO;
-    SwrContext* raw_swr = nullptr;
-    int rc = swr_alloc_set_opts2(&raw_swr, &mono, AV_SAMPLE_FMT_FLT, sample_rate, &in_layout,
-                                 decoder->sample_fmt, decoder->sample_rate, 0, nullptr);
-    av_channel_layout_uninit(&in_layout);
-    std::unique_ptr<SwrContext, SwrDeleter> swr(raw_swr);
-    if (rc < 0 || swr_init(swr.get()) < 0) {
-      throw InputError(path + ": cannot resample its audio (" + AvErrorText(rc) + ")");
-    }
+    const SwrPtr swr = MonoResampler(path, *decoder, sample_rate);
+    int rc = 0;
     auto convert = [&](const uint8_t** in, int in_count) {
-      const int capacity = swr_get_out_samples(swr.get(), in_count);
-      if (capacity <= 0) return;
-      const size_t old_size = samples.size();
-      samples.resize(old_size + capacity);
-      uint8_t* out = reinterpret_cast<uint8_t*>(samples.data() + old_size);
-      const int got = swr_convert(swr.get(), &out, capacity, in, in_count);
-      samples.resize(old_size + std::max(got, 0));
+      AppendResampled(swr.get(), in, in_count, samples);
     };
     bool draining = false;
     while (true) {
@@ -600,33 +613,13 @@ std::vector<float> ReadAudioMonoSpan(const std::vector<std::string>& chapter_pat
         avcodec_flush_buffers(decoder.get());
       }
     }
-    AVChannelLayout in_layout;
-    if (decoder->ch_layout.order == AV_CHANNEL_ORDER_UNSPEC ||
-        decoder->ch_layout.nb_channels == 0) {
-      av_channel_layout_default(&in_layout, std::max(1, decoder->ch_layout.nb_channels));
-    } else {
-      av_channel_layout_copy(&in_layout, &decoder->ch_layout);
-    }
-    AVChannelLayout mono = AV_CHANNEL_LAYOUT_MONO;
-    SwrContext* raw_swr = nullptr;
-    int rc = swr_alloc_set_opts2(&raw_swr, &mono, AV_SAMPLE_FMT_FLT, sample_rate, &in_layout,
-                                 decoder->sample_fmt, decoder->sample_rate, 0, nullptr);
-    av_channel_layout_uninit(&in_layout);
-    std::unique_ptr<SwrContext, SwrDeleter> swr(raw_swr);
-    if (rc < 0 || swr_init(swr.get()) < 0) {
-      throw InputError(path + ": cannot resample its audio (" + AvErrorText(rc) + ")");
-    }
+    const SwrPtr swr = MonoResampler(path, *decoder, sample_rate);
+    int rc = 0;
     // This chapter's audio from its first decoded frame on, placed by that frame's PTS.
     std::vector<float> chapter;
     std::optional<int64_t> chapter_first;  // whole-track sample of chapter[0]
     auto convert = [&](const uint8_t** in, int in_count) {
-      const int capacity = swr_get_out_samples(swr.get(), in_count);
-      if (capacity <= 0) return;
-      const size_t old_size = chapter.size();
-      chapter.resize(old_size + capacity);
-      uint8_t* out = reinterpret_cast<uint8_t*>(chapter.data() + old_size);
-      const int got = swr_convert(swr.get(), &out, capacity, in, in_count);
-      chapter.resize(old_size + std::max(got, 0));
+      AppendResampled(swr.get(), in, in_count, chapter);
     };
     bool draining = false;
     while (!chapter_first || *chapter_first + static_cast<int64_t>(chapter.size()) < end) {
