@@ -250,18 +250,21 @@ sync:
   method: auto
   # Search range in frames, either way (>= 0).
   max_offset_frames: 60
-  # Rate the audio is analysed at, Hz (1000 to 192000).
-  audio_sample_rate: 8000
+  # Rate the audio is analysed at, Hz (1000 to 192000). Reef sound (snapping shrimp, clicks) is
+  # broadband and mostly above 4 kHz, while the rumble below differs between housings: 24 kHz
+  # keeps the band up to 12 kHz (docs/sync.md: 8 kHz lost the synthetic dives' clicks).
+  audio_sample_rate: 24000
   # Length of each measurement window, seconds (> 0).
   window_s: 20
   # Distance between window starts, seconds (> 0); drift is followed from window to window.
   window_step_s: 60
   # Offset used by method fixed (CLI --offset N).
   fixed_offset_frames: 0
-  # Gaussian sigma (seconds, >= 0) smoothing the GCC-PHAT correlation before peak picking: clock
-  # drift smears the peak within a window (1 frame per 2 min over 20 s: 5.5 ms), which would
-  # otherwise lower its height and confidence; 0 disables.
-  audio_peak_smoothing_s: 0.003
+  # Gaussian sigmas (seconds, each >= 0, at least one) smoothing the GCC-PHAT correlation before
+  # peak picking; each window keeps the most confident. Clock drift smears the peak within a
+  # window (1 frame per 2 min over 20 s: 5.5 ms) and smoothing gathers it, but it flattens the
+  # sharp peak of a steady clock below the noise: 0 (none) keeps that one.
+  audio_peak_smoothing_s: [0, 0.003]
   # Windows whose confidence is below this are dropped (the best one is always kept), in [0, 1].
   min_window_confidence: 0.2
   # auto falls back from audio to visual when the audio confidence is below this, in [0, 1].
@@ -420,6 +423,16 @@ map:
     # Keypoints with a dense depth (no stereo match) that become landmarks, per pair, strongest
     # first: they give registration many more 2D-3D matches than the stereo points alone.
     max_dense_landmarks: 1500
+    # Guided matching: the strongest this many keypoints are matched to every landmark first, and
+    # the pose they give predicts where each landmark appears; every keypoint is then compared
+    # only with the landmarks projected near it. 0, or no seed pose: every keypoint against every
+    # landmark (keypoints x landmarks descriptor distances, the slowest stage of a run).
+    guided_seed_keypoints: 1500
+    # Radius around a landmark's predicted position searched for its keypoint, pixels (> 0).
+    guided_radius_px: 4
+    # A guided match's descriptor distance must be at most this quantile of the seed inliers'
+    # distances, in [0, 1] (the ratio test cannot judge a keypoint with a single candidate).
+    guided_distance_quantile: 0.95
   # Landmarks triangulated from two consecutive left images.
   two_view:
     # Triangulate depthless keypoints matched between the newest two pairs' left images.

@@ -1,7 +1,7 @@
 # The pipeline layer: configuration, commands and (later) the oneTBB flow graph. The CLI
 # executable on top stays thin: cli/main.cc lists the subcommands, cli/*_cli.cc hold their flags.
 add_library(reefmesh_pipeline STATIC config.cc enhance_command.cc pair_command.cc dive_source.cc
-  run_command.cc progress.cc pair_checkpoint.cc map_outputs.cc)
+  run_command.cc progress.cc pair_checkpoint.cc map_outputs.cc thread_limit.cc)
 target_include_directories(reefmesh_pipeline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(reefmesh_pipeline PUBLIC reefmesh_sfm reefmesh_reconstruct reefmesh_sync reefmesh_select
   reefmesh_enhance reefmesh_io reefmesh_util TBB::tbb spdlog::spdlog)

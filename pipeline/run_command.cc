@@ -28,6 +28,7 @@
 #include "pair_command.h"
 #include "progress.h"
 #include "reefmesh/version.h"
+#include "thread_limit.h"
 #include "util/atomic_file.h"
 
 namespace reefmesh {
@@ -54,11 +55,11 @@ const char* kCsvHeader =
 // What the sink needs of a reconstructed pair (images are dropped as early as possible).
 struct PairOutcome {
   int64_t pair_index = 0;
-  nlohmann::json row;                // the pairs.csv row, also pairs/<i>/row.json
-  nlohmann::json stats;              // pairs/<i>/stats.json (empty when resumed)
-  std::vector<PlyVertex> points;     // valid points in the pair's left camera frame
-  PairObservation observation;       // the map's input (also pairs/<i>/map_input.bin)
-  PairRegistration registration;     // set by the map stage
+  nlohmann::json row;             // the pairs.csv row, also pairs/<i>/row.json
+  nlohmann::json stats;           // pairs/<i>/stats.json (empty when resumed)
+  std::vector<PlyVertex> points;  // valid points in the pair's left camera frame
+  PairObservation observation;    // the map's input (also pairs/<i>/map_input.bin)
+  PairRegistration registration;  // set by the map stage
   PairTimings timings;
   double dense_ms = 0;
   bool resumed = false;
@@ -97,7 +98,8 @@ std::optional<nlohmann::json> ResumedRow(const std::string& out_dir, const Stere
   if (!in) return std::nullopt;
   try {
     nlohmann::json row = nlohmann::json::parse(in);
-    if (row.at("left_frame") == item.left_frame && row.at("right_frame") == item.right_frame) return row;
+    if (row.at("left_frame") == item.left_frame && row.at("right_frame") == item.right_frame)
+      return row;
   } catch (const std::exception&) {
   }
   return std::nullopt;  // unreadable or from other inputs: recompute
@@ -122,10 +124,12 @@ PairObservation ObservationFor(const StereoPairItem& item, const PairResult& r) 
   for (const cv::KeyPoint& k : r.left.keypoints) {
     obs.keypoints_px.push_back(k.pt);
     obs.keypoint_response.push_back(k.response);
-    const cv::Point px(std::clamp(cvRound(k.pt.x), 0, item.left.cols - 1), std::clamp(cvRound(k.pt.y), 0, item.left.rows - 1));
+    const cv::Point px(std::clamp(cvRound(k.pt.x), 0, item.left.cols - 1),
+                       std::clamp(cvRound(k.pt.y), 0, item.left.rows - 1));
     obs.keypoint_colors.push_back(item.left.type() == CV_8UC3 ? item.left.at<cv::Vec3b>(px)
-                                  : item.left.type() == CV_8UC1 ? cv::Vec3b::all(item.left.at<uchar>(px))
-                                                                : cv::Vec3b::all(128));
+                                  : item.left.type() == CV_8UC1
+                                      ? cv::Vec3b::all(item.left.at<uchar>(px))
+                                      : cv::Vec3b::all(128));
   }
   obs.keypoint_descriptors = r.left.descriptors;
   return obs;
@@ -135,8 +139,9 @@ std::string CheckpointPath(const std::string& out_dir, int64_t index) {
   return PairDir(out_dir, index) + "/map_input.bin";
 }
 
-PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib, const DenseStereo* dense,
-                        const Config& config, const std::string& out_dir) {
+PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib,
+                        const DenseStereo* dense, const Config& config,
+                        const std::string& out_dir) {
   PairOutcome o;
   o.pair_index = item.pair_index;
   if (auto row = ResumedRow(out_dir, item)) {
@@ -165,24 +170,29 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib, con
     const TriangulatedPoint& p = r.triangulation.points[i];
     if (p.status != PointStatus::kValid) continue;
     const cv::Vec3b c = r.colors[i];
-    o.points.push_back({static_cast<float>(p.point_in_left[0]), static_cast<float>(p.point_in_left[1]),
+    o.points.push_back({static_cast<float>(p.point_in_left[0]),
+                        static_cast<float>(p.point_in_left[1]),
                         static_cast<float>(p.point_in_left[2]), c[2], c[1], c[0],
                         static_cast<float>(p.reprojection_error_px)});
   }
   o.observation = ObservationFor(item, r);
   if (dense && r.status == PairStatus::kOk) {
     const auto start = std::chrono::steady_clock::now();
-    const DensePoints d = dense->Compute(Enhance(ToGray8(item.left), config.pair.enhance),
-                                         Enhance(ToGray8(item.right), config.pair.enhance), item.left);
+    const DensePoints d =
+        dense->Compute(Enhance(ToGray8(item.left), config.pair.enhance),
+                       Enhance(ToGray8(item.right), config.pair.enhance), item.left);
     o.observation.dense_in_left = d.points_in_left;
     o.observation.dense_colors = d.colors;
     // Depth for every keypoint, so that registration can use all of them, not only the few that
     // survive stereo matching; the stereo points keep their own triangulation.
-    o.observation.keypoint_in_left = dense->PointsAtLeftPixels(d.disparity16, o.observation.keypoints_px);
+    o.observation.keypoint_in_left =
+        dense->PointsAtLeftPixels(d.disparity16, o.observation.keypoints_px);
     for (size_t i = 0; i < o.observation.size(); ++i) {
-      o.observation.keypoint_in_left[o.observation.point_keypoint[i]] = cv::Vec3f(o.observation.point_in_left[i]);
+      o.observation.keypoint_in_left[o.observation.point_keypoint[i]] =
+          cv::Vec3f(o.observation.point_in_left[i]);
     }
-    o.dense_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    o.dense_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   }
   o.row["dense_points"] = o.observation.dense_in_left.size();
   return o;
@@ -228,7 +238,8 @@ nlohmann::json SegmentJson(const RunCommandArgs& args, const Config& config,
 }
 
 std::shared_ptr<spdlog::logger> OpenRunLog(const std::string& out_dir) {
-  auto file = std::make_shared<spdlog::sinks::basic_file_sink_mt>((fs::path(out_dir) / "run.log").string());
+  auto file =
+      std::make_shared<spdlog::sinks::basic_file_sink_mt>((fs::path(out_dir) / "run.log").string());
   auto log = std::make_shared<spdlog::logger>("run", file);
   log->set_pattern("[%Y-%m-%d %H:%M:%S.%e] %l %v");
   log->flush_on(spdlog::level::info);
@@ -271,6 +282,10 @@ void InstallInterruptHandlers() {
 
 RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   const auto wall_start = std::chrono::steady_clock::now();
+  const int threads =
+      config.run.threads > 0 ? config.run.threads : tbb::this_task_arena::max_concurrency();
+  // Decoding, sync and every stage's OpenCV loops included.
+  const ThreadLimit thread_limit(threads);
   const StereoCalibration calib = ReadStereoCalibration(args.calib_path);
   const TimeSpan covered = CoveredSpan(args, config);
   DiveSource source(args.left_chapters, args.right_chapters, calib, config.video, config.sync,
@@ -288,8 +303,9 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
         SeekMethodName(source.right_seek()));
   }
   log->info("sync: {}", source.sync().ToJson().dump());
-  spdlog::info("sync: right camera offset {} frames ({}), confidence {:.2f}", source.sync().offset_frames,
-               EnumToString(source.sync().method), source.sync().confidence);
+  spdlog::info("sync: right camera offset {} frames ({}), confidence {:.2f}",
+               source.sync().offset_frames, EnumToString(source.sync().method),
+               source.sync().confidence);
 
   const StereoRig rig(calib, config.pair.rectification);
   std::unique_ptr<DenseStereo> dense;
@@ -308,7 +324,6 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   g_interrupt_requested.store(false);
   bool interrupted = false;
 
-  const int threads = config.run.threads > 0 ? config.run.threads : tbb::this_task_arena::max_concurrency();
   tbb::task_arena arena(threads);
   arena.execute([&] {
     tbb::flow::graph g;
@@ -327,16 +342,18 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
     });
     tbb::flow::limiter_node<StereoPairItem> limiter(g, config.run.max_pairs_in_flight);
     tbb::flow::function_node<StereoPairItem, PairOutcome> reconstruct(
-        g, tbb::flow::unlimited,
-        [&](StereoPairItem item) { return Reconstruct(std::move(item), calib, dense.get(), config, args.out_dir); });
+        g, tbb::flow::unlimited, [&](StereoPairItem item) {
+          return Reconstruct(std::move(item), calib, dense.get(), config, args.out_dir);
+        });
     tbb::flow::sequencer_node<PairOutcome> sequencer(
         g, [](const PairOutcome& o) { return static_cast<size_t>(o.pair_index); });
     // Registration, windowed bundle adjustment and fusion: serial and in pair order, in a node of
     // its own so that the sink's writes overlap with the next pair's adjustment.
-    tbb::flow::function_node<PairOutcome, PairOutcome> map_stage(g, tbb::flow::serial, [&](PairOutcome o) {
-      o.registration = map.AddPair(o.observation);
-      return o;
-    });
+    tbb::flow::function_node<PairOutcome, PairOutcome> map_stage(
+        g, tbb::flow::serial, [&](PairOutcome o) {
+          o.registration = map.AddPair(o.observation);
+          return o;
+        });
     tbb::flow::function_node<PairOutcome, tbb::flow::continue_msg> sink(
         g, tbb::flow::serial, [&](PairOutcome o) {
           const std::string dir = PairDir(args.out_dir, o.pair_index);
@@ -345,11 +362,13 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
           o.row["landmark_matches"] = o.registration.landmark_matches;
           o.row["inliers"] = o.registration.inliers;
           o.row["two_view_landmarks"] = o.registration.two_view_landmarks;
-          if (!o.row.contains("dense_points")) o.row["dense_points"] = o.observation.dense_in_left.size();
+          if (!o.row.contains("dense_points"))
+            o.row["dense_points"] = o.observation.dense_in_left.size();
           if (!o.resumed) {
             EnsureDir(dir);
             WriteTextAtomically(dir + "/stats.json", o.stats.dump(2) + "\n");
-            if (config.run.write_pair_points && !o.points.empty()) WritePointsPly(dir + "/points.ply", o.points);
+            if (config.run.write_pair_points && !o.points.empty())
+              WritePointsPly(dir + "/points.ply", o.points);
             WritePairCheckpoint(CheckpointPath(args.out_dir, o.pair_index), o.observation);
             // row.json last: its presence marks the pair finished for a resume.
             WriteTextAtomically(dir + "/row.json", o.row.dump() + "\n");
@@ -370,8 +389,8 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
           map_bundle_ms += o.registration.bundle_ms;
           map_fusion_ms += o.registration.fusion_ms;
           ++registration_counts[o.row["registration"].get<std::string>()];
-          if (config.run.snapshot_every_pairs > 0 && rows.size() % config.run.snapshot_every_pairs == 0 &&
-              map.num_segments() > 0) {
+          if (config.run.snapshot_every_pairs > 0 &&
+              rows.size() % config.run.snapshot_every_pairs == 0 && map.num_segments() > 0) {
             WriteMapSnapshot(args.out_dir, map.segment(0));
           }
           std::string csv = std::string(kCsvHeader) + "\n";
@@ -403,7 +422,8 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   nlohmann::json segments = nlohmann::json::array();
   for (int k = 0; k < map.num_segments(); ++k) {
     const MapSegment& segment = map.segment(k);
-    const fs::path dir = k == 0 ? fs::path(args.out_dir) : fs::path(args.out_dir) / "segments" / std::to_string(k);
+    const fs::path dir =
+        k == 0 ? fs::path(args.out_dir) : fs::path(args.out_dir) / "segments" / std::to_string(k);
     EnsureDir(dir);
     nlohmann::json summary = WriteMapOutputs(dir.string(), segment, calib, config);
     summary["segment"] = k;
@@ -415,20 +435,27 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   if (map.num_segments() > 1) {
     log->warn("tracking was lost {} times: segments 1..{} are under segments/ in their own frames",
               map.num_segments() - 1, map.num_segments() - 1);
-    spdlog::warn("tracking was lost {} times; the main outputs hold segment 0, the others are under {}/segments/",
-                 map.num_segments() - 1, args.out_dir);
+    spdlog::warn(
+        "tracking was lost {} times; the main outputs hold segment 0, the others are under "
+        "{}/segments/",
+        map.num_segments() - 1, args.out_dir);
   }
   const double finish_ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - finish_start).count();
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - finish_start)
+          .count();
 
-  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   const RunStatus status = interrupted ? RunStatus::kInterrupted : RunStatus::kComplete;
   nlohmann::json run;
   run["status"] = interrupted ? "interrupted" : "complete";
   run["software"] = {{"name", "reefmesh"}, {"version", kVersion}};
-  run["inputs"] = {{"left", args.left_chapters}, {"right", args.right_chapters}, {"calib", args.calib_path}};
-  run["video"] = {{"width", source.left_info().width},   {"height", source.left_info().height},
-                  {"fps", source.left_info().fps},       {"duration_s", duration_s},
+  run["inputs"] = {
+      {"left", args.left_chapters}, {"right", args.right_chapters}, {"calib", args.calib_path}};
+  run["video"] = {{"width", source.left_info().width},
+                  {"height", source.left_info().height},
+                  {"fps", source.left_info().fps},
+                  {"duration_s", duration_s},
                   {"frames_decoded", source.frames_decoded()},
                   {"left_corrupt_packets", source.left_info().corrupt_packets},
                   {"right_corrupt_packets", source.right_info().corrupt_packets},
@@ -437,18 +464,26 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   run["sync"] = source.sync().ToJson();
   run["segment"] = SegmentJson(args, config, source);
   run["selection"] = source.select_stats().ToJson();
-  run["counts"] = {{"pairs", rows.size()}, {"resumed_pairs", resumed}, {"points", total_points},
+  run["counts"] = {{"pairs", rows.size()},
+                   {"resumed_pairs", resumed},
+                   {"points", total_points},
                    {"by_status", status_counts}};
-  run["time_ms"] = {{"enhance", total_time.enhance_ms}, {"detect", total_time.detect_ms},
-                    {"match", total_time.match_ms},     {"filter", total_time.filter_ms},
-                    {"triangulate", total_time.triangulate_ms}, {"mesh", total_time.mesh_ms},
-                    {"dense", dense_ms},                {"map_register", map_register_ms},
-                    {"map_bundle_adjustment", map_bundle_ms}, {"map_fusion", map_fusion_ms},
+  run["time_ms"] = {{"enhance", total_time.enhance_ms},
+                    {"detect", total_time.detect_ms},
+                    {"match", total_time.match_ms},
+                    {"filter", total_time.filter_ms},
+                    {"triangulate", total_time.triangulate_ms},
+                    {"mesh", total_time.mesh_ms},
+                    {"dense", dense_ms},
+                    {"map_register", map_register_ms},
+                    {"map_bundle_adjustment", map_bundle_ms},
+                    {"map_fusion", map_fusion_ms},
                     {"map_finish_and_write", finish_ms}};
-  run["map"] = {{"segments", segments},
-                {"registration", registration_counts},
-                {"map_bytes", map.map_bytes()},
-                {"world_frame", "left camera of the first selected pair (segment 0), OpenCV axes, metres"}};
+  run["map"] = {
+      {"segments", segments},
+      {"registration", registration_counts},
+      {"map_bytes", map.map_bytes()},
+      {"world_frame", "left camera of the first selected pair (segment 0), OpenCV axes, metres"}};
   run["wall_s"] = wall_s;
   run["threads"] = threads;
   const double decoded_s = std::max(0.0, source.decoded_time_s() - span_start_s);
@@ -457,8 +492,9 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   run["options"] = ConfigToJson(config);
   WriteTextAtomically((fs::path(args.out_dir) / "run.json").string(), run.dump(2) + "\n");
   progress.Finish("");
-  log->info("{}: {} pairs, {} points, {:.1f} s wall, {:.2f}x real time", run["status"].get<std::string>(),
-            rows.size(), total_points, wall_s, run["real_time_factor"].get<double>());
+  log->info("{}: {} pairs, {} points, {:.1f} s wall, {:.2f}x real time",
+            run["status"].get<std::string>(), rows.size(), total_points, wall_s,
+            run["real_time_factor"].get<double>());
   spdlog::info("{}: {} pairs ({} resumed), {} points, {:.1f} s wall, {:.2f}x real time; wrote {}",
                run["status"].get<std::string>(), rows.size(), resumed, total_points, wall_s,
                run["real_time_factor"].get<double>(), args.out_dir);
@@ -479,8 +515,9 @@ void ExtractPairs(const RunCommandArgs& args, const Config& config, bool rectifi
     cv::initUndistortRectifyMap(cv::Mat(calib.K2), calib.D2, cv::Mat(rig.rect_from_right()),
                                 cv::Mat(rig.right_projection()), size, CV_32FC1, map_rx, map_ry);
   }
-  std::string csv = "pair_index,left_frame,right_frame,left_time_s,sharpness_left,sharpness_right,"
-                    "overlap_prev,left_image,right_image\n";
+  std::string csv =
+      "pair_index,left_frame,right_frame,left_time_s,sharpness_left,sharpness_right,"
+      "overlap_prev,left_image,right_image\n";
   int64_t count = 0;
   while (std::optional<StereoPairItem> item = source.Next()) {
     if (g_interrupt_requested.load()) break;
@@ -502,7 +539,8 @@ void ExtractPairs(const RunCommandArgs& args, const Config& config, bool rectifi
     WriteTextAtomically((fs::path(args.out_dir) / "pairs.csv").string(), csv);
     ++count;
   }
-  spdlog::info("extracted {} stereo pairs{} into {}", count, rectified ? " (rectified)" : "", args.out_dir);
+  spdlog::info("extracted {} stereo pairs{} into {}", count, rectified ? " (rectified)" : "",
+               args.out_dir);
 }
 
 }  // namespace reefmesh

@@ -22,6 +22,7 @@
 #include "io/image_io.h"
 #include "progress.h"
 #include "reconstruct/pair_reconstruction.h"
+#include "thread_limit.h"
 #include "util/atomic_file.h"
 
 namespace reefmesh {
@@ -468,6 +469,7 @@ std::vector<StudyRow> RunStudyCommand(const StudyCommandArgs& args, const Config
                             "cells");
 
   const int threads = args.threads > 0 ? args.threads : tbb::this_task_arena::max_concurrency();
+  const ThreadLimit thread_limit(threads);  // OpenCV's loops inside the grid's tasks too
   tbb::task_arena arena(threads);
   arena.execute([&] {
     tbb::parallel_for(size_t{0}, np, [&](size_t i) {

@@ -15,7 +15,7 @@ endfunction()
 reefmesh_test(util_test SOURCES util/options_io_test.cc util/atomic_file_test.cc DEPS reefmesh_util)
 reefmesh_test(io_test SOURCES io/image_io_test.cc io/calibration_test.cc io/ply_test.cc io/colmap_model_test.cc DEPS reefmesh_io)
 reefmesh_test(enhance_test SOURCES enhance/clahe_test.cc enhance/enhance_test.cc DEPS reefmesh_enhance reefmesh_io opencv_imgcodecs)
-reefmesh_test(pipeline_test SOURCES pipeline/config_test.cc DEPS reefmesh_pipeline)
+reefmesh_test(pipeline_test SOURCES pipeline/config_test.cc pipeline/thread_limit_test.cc DEPS reefmesh_pipeline)
 reefmesh_test(cli_test SOURCES cli/cli_test.cc DEPS opencv_core opencv_imgcodecs)
 add_dependencies(cli_test reefmesh)
 

@@ -7,8 +7,10 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <limits>
 #include <map>
 #include <numbers>
+#include <numeric>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/features2d.hpp>
@@ -99,6 +101,125 @@ struct MonoReprojectionCost {
   double fl_;
 };
 
+// A ratio-tested 2D-3D candidate: left keypoint and landmark (index into the registration's
+// landmark list).
+struct LandmarkMatch {
+  int keypoint = 0;
+  int landmark = 0;
+  float distance = 0;
+};
+
+// Brute-force nearest landmarks of the keypoints `keypoints` (rows of `descriptors`), Lowe
+// ratio test, in keypoint order.
+std::vector<LandmarkMatch> MatchToLandmarks(const cv::Mat& descriptors,
+                                            const std::vector<int>& keypoints, const cv::Mat& train,
+                                            int norm, double ratio) {
+  cv::Mat query(static_cast<int>(keypoints.size()), descriptors.cols, descriptors.type());
+  for (size_t i = 0; i < keypoints.size(); ++i) {
+    descriptors.row(keypoints[i]).copyTo(query.row(static_cast<int>(i)));
+  }
+  cv::BFMatcher matcher(norm);
+  std::vector<std::vector<cv::DMatch>> knn;
+  matcher.knnMatch(query, train, knn, 2);
+  std::vector<LandmarkMatch> matches;
+  for (const auto& m : knn) {
+    if (m.empty()) continue;
+    if (m.size() == 2 && m[0].distance >= ratio * m[1].distance) continue;
+    matches.push_back({keypoints[m[0].queryIdx], m[0].trainIdx, m[0].distance});
+  }
+  return matches;
+}
+
+// Guided matching: each keypoint against the landmarks whose projection under the predicted
+// pose (rvec, tvec: cam_from_world) lies within `radius_px`; ratio test among those, and the
+// best descriptor distance at most `max_distance`. In keypoint order.
+std::vector<LandmarkMatch> GuidedLandmarkMatches(
+    const std::vector<cv::Point2f>& keypoints_px, const cv::Mat& descriptors,
+    const std::vector<cv::Point3d>& landmarks, const cv::Mat& train, int norm, const cv::Mat& rvec,
+    const cv::Mat& tvec, const cv::Mat& k, const cv::Mat& dist, cv::Size image_size,
+    double radius_px, double ratio, double max_distance) {
+  cv::Mat rotation;
+  cv::Rodrigues(rvec, rotation);
+  const cv::Matx33d r(rotation);
+  const cv::Vec3d t(tvec);
+  std::vector<cv::Point3d> front;
+  std::vector<int> front_index;
+  for (size_t j = 0; j < landmarks.size(); ++j) {
+    const cv::Vec3d x = r * cv::Vec3d(landmarks[j]) + t;
+    if (x[2] <= 0) continue;
+    front.push_back(landmarks[j]);
+    front_index.push_back(static_cast<int>(j));
+  }
+  std::vector<LandmarkMatch> matches;
+  if (front.empty()) return matches;
+  std::vector<cv::Point2d> projected;
+  cv::projectPoints(front, rvec, tvec, k, dist, projected);
+  // Buckets of radius_px: a keypoint's candidates are in its bucket and the 8 around it.
+  const int cols = static_cast<int>(std::ceil(image_size.width / radius_px)) + 1;
+  const int rows = static_cast<int>(std::ceil(image_size.height / radius_px)) + 1;
+  std::vector<std::vector<int>> buckets(static_cast<size_t>(cols) * rows);
+  for (size_t i = 0; i < projected.size(); ++i) {
+    const cv::Point2d& p = projected[i];
+    if (!(p.x >= -radius_px && p.y >= -radius_px && p.x < image_size.width + radius_px &&
+          p.y < image_size.height + radius_px)) {
+      continue;
+    }
+    const int bx = std::clamp(static_cast<int>(std::floor(p.x / radius_px)), 0, cols - 1);
+    const int by = std::clamp(static_cast<int>(std::floor(p.y / radius_px)), 0, rows - 1);
+    buckets[static_cast<size_t>(by) * cols + bx].push_back(static_cast<int>(i));
+  }
+  const double radius_sq = radius_px * radius_px;
+  for (size_t q = 0; q < keypoints_px.size(); ++q) {
+    const cv::Point2f& kp = keypoints_px[q];
+    const int bx = static_cast<int>(std::floor(kp.x / radius_px));
+    const int by = static_cast<int>(std::floor(kp.y / radius_px));
+    double best = std::numeric_limits<double>::infinity(), second = best;
+    int best_landmark = -1;
+    for (int y = std::max(by - 1, 0); y <= std::min(by + 1, rows - 1); ++y) {
+      for (int x = std::max(bx - 1, 0); x <= std::min(bx + 1, cols - 1); ++x) {
+        for (int i : buckets[static_cast<size_t>(y) * cols + x]) {
+          const double dx = projected[i].x - kp.x, dy = projected[i].y - kp.y;
+          if (dx * dx + dy * dy > radius_sq) continue;
+          const int j = front_index[i];
+          const double d = cv::norm(descriptors.row(static_cast<int>(q)), train.row(j), norm);
+          if (d < best) {
+            second = best;
+            best = d;
+            best_landmark = j;
+          } else if (d < second) {
+            second = d;
+          }
+        }
+      }
+    }
+    if (best_landmark < 0 || best > max_distance) continue;
+    if (std::isfinite(second) && best >= ratio * second) continue;
+    matches.push_back({static_cast<int>(q), best_landmark, static_cast<float>(best)});
+  }
+  return matches;
+}
+
+// PnP + RANSAC (EPnP minimal solver, seeded) on 2D-3D matches, then Levenberg-Marquardt on the
+// inliers. False when RANSAC fails or keeps fewer than `min_inliers`.
+bool SolvePose(const std::vector<cv::Point3d>& object, const std::vector<cv::Point2d>& image,
+               const cv::Mat& k, const cv::Mat& dist, const RegistrationOptions& o, cv::Mat* rvec,
+               cv::Mat* tvec, cv::Mat* inliers) {
+  if (static_cast<int>(object.size()) < o.min_inliers) return false;
+  const bool ok = cv::solvePnPRansac(object, image, k, dist, *rvec, *tvec, false,
+                                     o.ransac_iterations, static_cast<float>(o.ransac_threshold_px),
+                                     o.ransac_confidence, *inliers, cv::SOLVEPNP_EPNP);
+  if (!ok) *inliers = cv::Mat();
+  if (!ok || inliers->rows < o.min_inliers) return false;
+  std::vector<cv::Point3d> in_object;
+  std::vector<cv::Point2d> in_image;
+  for (int i = 0; i < inliers->rows; ++i) {
+    in_object.push_back(object[inliers->at<int>(i)]);
+    in_image.push_back(image[inliers->at<int>(i)]);
+  }
+  cv::solvePnPRefineLM(in_object, in_image, k, dist, *rvec, *tvec);
+  return true;
+}
+
 }  // namespace
 
 Status RegistrationOptions::Check() const {
@@ -109,7 +230,10 @@ Status RegistrationOptions::Check() const {
        CheckAtLeast("ransac_iterations", ransac_iterations, 1),
        CheckRange("ransac_confidence", ransac_confidence, 0.5, 0.999999),
        CheckPositive("max_track_disagreement", max_track_disagreement),
-       CheckAtLeast("max_dense_landmarks", max_dense_landmarks, 0)});
+       CheckAtLeast("max_dense_landmarks", max_dense_landmarks, 0),
+       CheckAtLeast("guided_seed_keypoints", guided_seed_keypoints, 0),
+       CheckPositive("guided_radius_px", guided_radius_px),
+       CheckRange("guided_distance_quantile", guided_distance_quantile, 0.0, 1.0)});
 }
 
 Status TwoViewOptions::Check() const {
@@ -255,49 +379,80 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
     throw InputError("pair " + std::to_string(pair.pair_index) +
                      ": descriptor type differs from the map's");
   }
+  std::vector<cv::Point3d> landmarks;
+  for (int64_t id : ids) {
+    const Eigen::Vector3d& x = w.landmarks.at(id).point_in_world;
+    landmarks.emplace_back(x.x(), x.y(), x.z());
+  }
+  const RegistrationOptions& o = options_.registration;
   const int norm = train.depth() == CV_8U ? cv::NORM_HAMMING : cv::NORM_L2;
-  cv::BFMatcher matcher(norm);
-  std::vector<std::vector<cv::DMatch>> knn;
-  // Every left keypoint may see a landmark, triangulated in this pair or not.
-  matcher.knnMatch(pair.keypoint_descriptors, train, knn, 2);
+  const StereoCalibration& c = rig_.calibration();
+  const cv::Mat k(c.K1), dist = DistortionCoefficients(c.D1);
+  const int keypoints = static_cast<int>(pair.keypoints_px.size());
+  // One keypoint per landmark (the first in keypoint order): the PnP input.
   std::vector<cv::Point3d> object;
   std::vector<cv::Point2d> image;
   std::vector<int> query;  // keypoint of each 2D-3D match
   std::vector<int64_t> match_id;
-  std::set<int64_t> used;
-  for (const auto& m : knn) {
-    if (m.empty()) continue;
-    if (m.size() == 2 && m[0].distance >= options_.registration.ratio * m[1].distance) continue;
-    const int64_t id = ids[m[0].trainIdx];
-    if (!used.insert(id).second) continue;  // one keypoint per landmark
-    const Eigen::Vector3d& x = w.landmarks.at(id).point_in_world;
-    object.emplace_back(x.x(), x.y(), x.z());
-    const cv::Point2f& px = pair.keypoints_px[m[0].queryIdx];
-    image.emplace_back(px.x, px.y);
-    query.push_back(m[0].queryIdx);
-    match_id.push_back(id);
+  std::vector<float> match_distance;
+  auto take = [&](const std::vector<LandmarkMatch>& matches) {
+    object.clear();
+    image.clear();
+    query.clear();
+    match_id.clear();
+    match_distance.clear();
+    std::set<int> used;
+    for (const LandmarkMatch& m : matches) {
+      if (!used.insert(m.landmark).second) continue;
+      object.push_back(landmarks[m.landmark]);
+      const cv::Point2f& px = pair.keypoints_px[m.keypoint];
+      image.emplace_back(px.x, px.y);
+      query.push_back(m.keypoint);
+      match_id.push_back(ids[m.landmark]);
+      match_distance.push_back(m.distance);
+    }
+  };
+  cv::Mat rvec, tvec, inliers;
+  bool guided = false;
+  if (o.guided_seed_keypoints > 0 && keypoints > o.guided_seed_keypoints) {
+    // Seed: the strongest keypoints against every landmark give a first pose.
+    std::vector<int> seed(keypoints);
+    std::iota(seed.begin(), seed.end(), 0);
+    std::stable_sort(seed.begin(), seed.end(), [&](int a, int b) {
+      return pair.keypoint_response[a] > pair.keypoint_response[b];
+    });
+    seed.resize(o.guided_seed_keypoints);
+    std::sort(seed.begin(), seed.end());
+    take(MatchToLandmarks(pair.keypoint_descriptors, seed, train, norm, o.ratio));
+    if (SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers)) {
+      std::vector<float> inlier_distance;
+      for (int i = 0; i < inliers.rows; ++i) {
+        inlier_distance.push_back(match_distance[inliers.at<int>(i)]);
+      }
+      const size_t nth = std::min(
+          inlier_distance.size() - 1,
+          static_cast<size_t>(o.guided_distance_quantile * (inlier_distance.size() - 1) + 0.5));
+      std::nth_element(inlier_distance.begin(), inlier_distance.begin() + nth,
+                       inlier_distance.end());
+      take(GuidedLandmarkMatches(pair.keypoints_px, pair.keypoint_descriptors, landmarks, train,
+                                 norm, rvec, tvec, k, dist, cv::Size(c.image_width, c.image_height),
+                                 o.guided_radius_px, o.ratio, inlier_distance[nth]));
+      guided = true;
+    }
+  }
+  if (!guided) {
+    // Every left keypoint may see a landmark, triangulated in this pair or not.
+    std::vector<int> all(keypoints);
+    std::iota(all.begin(), all.end(), 0);
+    take(MatchToLandmarks(pair.keypoint_descriptors, all, train, norm, o.ratio));
   }
   result->landmark_matches = static_cast<int>(object.size());
-  if (static_cast<int>(object.size()) < options_.registration.min_inliers) return false;
-  const StereoCalibration& c = rig_.calibration();
-  const cv::Mat dist = DistortionCoefficients(c.D1);
-  cv::Mat rvec, tvec, inliers;
-  const bool ok =
-      cv::solvePnPRansac(object, image, cv::Mat(c.K1), dist, rvec, tvec, false,
-                         options_.registration.ransac_iterations,
-                         static_cast<float>(options_.registration.ransac_threshold_px),
-                         options_.registration.ransac_confidence, inliers, cv::SOLVEPNP_EPNP);
-  if (!ok || inliers.rows < options_.registration.min_inliers) {
-    result->inliers = ok ? inliers.rows : 0;
+  result->guided = guided;
+  inliers = cv::Mat();
+  if (!SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers)) {
+    result->inliers = inliers.rows;
     return false;
   }
-  std::vector<cv::Point3d> in_object;
-  std::vector<cv::Point2d> in_image;
-  for (int k = 0; k < inliers.rows; ++k) {
-    in_object.push_back(object[inliers.at<int>(k)]);
-    in_image.push_back(image[inliers.at<int>(k)]);
-  }
-  cv::solvePnPRefineLM(in_object, in_image, cv::Mat(c.K1), dist, rvec, tvec);
   cv::Mat rotation;
   cv::Rodrigues(rvec, rotation);
   Eigen::Matrix3d r;

@@ -50,6 +50,16 @@ struct RegistrationOptions {
   // Keypoints with a dense depth (no stereo match) that become landmarks, per pair, strongest
   // first: they give registration many more 2D-3D matches than the stereo points alone.
   int max_dense_landmarks = 1500;
+  // Guided matching: the strongest this many keypoints are matched to every landmark first, and
+  // the pose they give predicts where each landmark appears; every keypoint is then compared only
+  // with the landmarks projected near it. 0, or no seed pose: every keypoint against every
+  // landmark (keypoints x landmarks descriptor distances, the slowest stage of a run).
+  int guided_seed_keypoints = 1500;
+  // Radius around a landmark's predicted position searched for its keypoint, pixels (> 0).
+  double guided_radius_px = 4.0;
+  // A guided match's descriptor distance must be at most this quantile of the seed inliers'
+  // distances, in [0, 1] (the ratio test cannot judge a keypoint with a single candidate).
+  double guided_distance_quantile = 0.95;
 
   Status Check() const;
   template <typename V>
@@ -63,6 +73,9 @@ struct RegistrationOptions {
     v("ransac_confidence", ransac_confidence);
     v("max_track_disagreement", max_track_disagreement);
     v("max_dense_landmarks", max_dense_landmarks);
+    v("guided_seed_keypoints", guided_seed_keypoints);
+    v("guided_radius_px", guided_radius_px);
+    v("guided_distance_quantile", guided_distance_quantile);
   }
 };
 
@@ -163,6 +176,7 @@ struct PairRegistration {
   RegistrationStatus status = RegistrationStatus::kNoPoints;
   int segment = -1;            // segment the pair is in, -1 when not in the map
   int landmark_matches = 0;    // descriptor matches to landmarks
+  bool guided = false;         // they came from guided matching (else every pair of descriptors)
   int inliers = 0;             // PnP inliers
   int track_joins = 0;         // points that joined an existing landmark
   int two_view_landmarks = 0;  // landmarks triangulated from this and the previous left image

@@ -6,6 +6,7 @@
 #include <numeric>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "geometry/stereo_rig.h"
 #include "io/video_reader.h"
@@ -25,10 +26,9 @@ struct Peak {
   double confidence = 0;
 };
 
-// GCC-PHAT of two equally long segments; the peak searched in lags [-max_lag, max_lag]. Lag D
-// means right(n) = left(n + D).
-Peak GccPhat(std::span<const float> left, std::span<const float> right, int max_lag,
-             int exclusion_samples, double smoothing_samples) {
+// GCC-PHAT of two equally long segments at lags [-max_lag, max_lag], in order (a 1 x (2 max_lag
+// + 1) row). Lag D means right(n) = left(n + D).
+cv::Mat GccPhat(std::span<const float> left, std::span<const float> right, int max_lag) {
   const int n = static_cast<int>(std::min(left.size(), right.size()));
   const int size = cv::getOptimalDFTSize(n + max_lag + 1);
   auto prepare = [&](std::span<const float> x) {
@@ -56,11 +56,16 @@ Peak GccPhat(std::span<const float> left, std::span<const float> right, int max_
   cv::merge(parts, cross);
   cv::Mat correlation;
   cv::idft(cross, correlation, cv::DFT_REAL_OUTPUT | cv::DFT_SCALE);
-  // The lags of interest in order, smoothed so that a smeared peak counts as a whole.
   cv::Mat lags(1, 2 * max_lag + 1, CV_32F);
   for (int lag = -max_lag; lag <= max_lag; ++lag) {
     lags.at<float>(0, lag + max_lag) = correlation.at<float>(0, (lag % size + size) % size);
   }
+  return lags;
+}
+
+// The main peak of a GCC-PHAT lag row, smoothed first so that a smeared peak counts as a whole.
+Peak PickPeak(cv::Mat lags, int exclusion_samples, double smoothing_samples) {
+  const int max_lag = (lags.cols - 1) / 2;
   if (smoothing_samples > 0) {
     cv::GaussianBlur(lags, lags, cv::Size(0, 0), smoothing_samples, 0, cv::BORDER_REFLECT);
   }
@@ -105,6 +110,16 @@ void Summarise(std::vector<SyncWindow> windows, double min_confidence, SyncResul
   result->confidence = sum / result->windows.size();
 }
 
+Status CheckSmoothing(const std::vector<double>& sigmas_s) {
+  if (sigmas_s.empty()) return Status::Invalid("audio_peak_smoothing_s = []: needs at least one");
+  for (double s : sigmas_s) {
+    if (!(s >= 0) || !std::isfinite(s)) {
+      return Status::Invalid("audio_peak_smoothing_s = " + FormatValue(s) + ": must be >= 0");
+    }
+  }
+  return Status::Ok();
+}
+
 // Window starts (in units of the caller) along a span of `total`, `length` long, `step` apart;
 // one window over everything when the span is shorter than a window.
 std::vector<double> WindowStarts(double total, double length, double step) {
@@ -133,7 +148,7 @@ Status SyncOptions::Check() const {
                      CheckRange("audio_sample_rate", audio_sample_rate, 1000, 192000),
                      CheckPositive("window_s", window_s),
                      CheckPositive("window_step_s", window_step_s),
-                     CheckAtLeast("audio_peak_smoothing_s", audio_peak_smoothing_s, 0.0),
+                     CheckSmoothing(audio_peak_smoothing_s),
                      CheckRange("min_window_confidence", min_window_confidence, 0.0, 1.0),
                      CheckRange("min_audio_confidence", min_audio_confidence, 0.0, 1.0),
                      visual.Check().WithPrefix("visual.")});
@@ -189,13 +204,18 @@ SyncResult EstimateAudioSync(const std::vector<float>& left, const std::vector<f
   const int64_t step = std::max<int64_t>(1, std::llround(options.window_step_s * sample_rate));
   std::vector<SyncWindow> windows;
   for (int64_t start = 0; start == 0 || start + length <= total; start += step) {
-    const Peak peak = GccPhat(
-        std::span(left).subspan(start, length), std::span(right).subspan(start, length), max_lag,
-        static_cast<int>(std::ceil(frame_samples)), options.audio_peak_smoothing_s * sample_rate);
+    const cv::Mat lags = GccPhat(std::span(left).subspan(start, length),
+                                 std::span(right).subspan(start, length), max_lag);
+    std::optional<Peak> peak;
+    for (double sigma_s : options.audio_peak_smoothing_s) {
+      const Peak p =
+          PickPeak(lags.clone(), static_cast<int>(std::ceil(frame_samples)), sigma_s * sample_rate);
+      if (!peak || p.confidence > peak->confidence) peak = p;
+    }
     SyncWindow w;
     w.left_time_s = (start + 0.5 * length) / sample_rate;
-    w.offset_frames = static_cast<int>(std::lround(peak.lag_samples / frame_samples));
-    w.confidence = peak.confidence;
+    w.offset_frames = static_cast<int>(std::lround(peak->lag_samples / frame_samples));
+    w.confidence = peak->confidence;
     windows.push_back(w);
   }
   Summarise(std::move(windows), options.min_window_confidence, &result);

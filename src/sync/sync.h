@@ -71,18 +71,21 @@ struct SyncOptions {
   SyncMethod method = SyncMethod::kAuto;
   // Search range in frames, either way (>= 0).
   int max_offset_frames = 60;
-  // Rate the audio is analysed at, Hz (1000 to 192000).
-  int audio_sample_rate = 8000;
+  // Rate the audio is analysed at, Hz (1000 to 192000). Reef sound (snapping shrimp, clicks) is
+  // broadband and mostly above 4 kHz, while the rumble below differs between housings: 24 kHz
+  // keeps the band up to 12 kHz (docs/sync.md: 8 kHz lost the synthetic dives' clicks).
+  int audio_sample_rate = 24000;
   // Length of each measurement window, seconds (> 0).
   double window_s = 20.0;
   // Distance between window starts, seconds (> 0); drift is followed from window to window.
   double window_step_s = 60.0;
   // Offset used by method fixed (CLI --offset N).
   int fixed_offset_frames = 0;
-  // Gaussian sigma (seconds, >= 0) smoothing the GCC-PHAT correlation before peak picking: clock
-  // drift smears the peak within a window (1 frame per 2 min over 20 s: 5.5 ms), which would
-  // otherwise lower its height and confidence; 0 disables.
-  double audio_peak_smoothing_s = 0.003;
+  // Gaussian sigmas (seconds, each >= 0, at least one) smoothing the GCC-PHAT correlation before
+  // peak picking; each window keeps the most confident. Clock drift smears the peak within a
+  // window (1 frame per 2 min over 20 s: 5.5 ms) and smoothing gathers it, but it flattens the
+  // sharp peak of a steady clock below the noise: 0 (none) keeps that one.
+  std::vector<double> audio_peak_smoothing_s = {0.0, 0.003};
   // Windows whose confidence is below this are dropped (the best one is always kept), in [0, 1].
   double min_window_confidence = 0.2;
   // auto falls back from audio to visual when the audio confidence is below this, in [0, 1].

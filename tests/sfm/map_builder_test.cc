@@ -263,6 +263,40 @@ TEST_F(MapBuilderTest, NoiseFreeTransectRegistersEveryPairWithTheTruePoses) {
   EXPECT_GT(points.landmarks, 3000u);
 }
 
+// Guided matching (seed pose from the strongest keypoints, then each keypoint against the
+// landmarks projected near it) registers like the exhaustive search; a seed too small for a pose
+// falls back to the exhaustive search.
+TEST_F(MapBuilderTest, GuidedRegistrationAgreesWithTheExhaustiveSearch) {
+  const std::vector<Observation> obs = ObserveAll(rig_, scene_, 0.5);
+  MapOptions exhaustive_options;
+  exhaustive_options.registration.guided_seed_keypoints = 0;
+  MapOptions guided_options;
+  guided_options.registration.guided_seed_keypoints = 300;
+  MapOptions tiny_seed_options;
+  tiny_seed_options.registration.guided_seed_keypoints = 10;  // below min_inliers (20)
+  const MapRun exhaustive = Feed(rig_, obs, exhaustive_options);
+  const MapRun guided = Feed(rig_, obs, guided_options);
+  const MapRun fallback = Feed(rig_, obs, tiny_seed_options);
+  for (const MapRun* run : {&exhaustive, &guided, &fallback}) {
+    ASSERT_EQ(run->builder->num_segments(), 1);
+    ASSERT_EQ(run->builder->segment(0).pairs.size(), obs.size());
+  }
+  for (size_t k = 1; k < obs.size(); ++k) {
+    ASSERT_GT(obs[k].pair.keypoints_px.size(), 300u);
+    EXPECT_FALSE(exhaustive.results[k].guided);
+    EXPECT_TRUE(guided.results[k].guided) << "pair " << k;
+    EXPECT_FALSE(fallback.results[k].guided) << "pair " << k;
+    EXPECT_EQ(fallback.results[k].inliers, exhaustive.results[k].inliers) << "pair " << k;
+    EXPECT_GE(guided.results[k].inliers, 0.8 * exhaustive.results[k].inliers) << "pair " << k;
+  }
+  const PoseErrors e_exhaustive = PoseErrorsOf(exhaustive.builder->segment(0), scene_);
+  const PoseErrors e_guided = PoseErrorsOf(guided.builder->segment(0), scene_);
+  std::cout << "worst pose error: exhaustive " << e_exhaustive.worst_position_m * 1000
+            << " mm, guided " << e_guided.worst_position_m * 1000 << " mm\n";
+  EXPECT_LT(e_guided.worst_position_m, 1.5 * e_exhaustive.worst_position_m + 0.0005);
+  EXPECT_EQ(PointErrorsOf(guided.builder->segment(0), scene_, obs).impure_tracks, 0);
+}
+
 // Without bundle adjustment a landmark keeps the position of its first pair's triangulation;
 // with it, the landmarks seen by several pairs are refined over all their observations.
 TEST_F(MapBuilderTest, BundleAdjustmentLowersThePointError) {
