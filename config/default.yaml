@@ -423,16 +423,17 @@ map:
     # Keypoints with a dense depth (no stereo match) that become landmarks, per pair, strongest
     # first: they give registration many more 2D-3D matches than the stereo points alone.
     max_dense_landmarks: 1500
-    # Guided matching: the strongest this many keypoints are matched to every landmark first, and
-    # the pose they give predicts where each landmark appears; every keypoint is then compared
-    # only with the landmarks projected near it. 0, or no seed pose: every keypoint against every
-    # landmark (keypoints x landmarks descriptor distances, the slowest stage of a run).
+    # Guided matching: the strongest this many keypoints are matched to the newest pair's
+    # landmarks first, and the pose they give predicts where each landmark appears; every
+    # keypoint is then compared only with the landmarks projected near it. 0, or no seed pose:
+    # every keypoint against every landmark (keypoints x landmarks descriptor distances, the
+    # slowest stage of a run).
     guided_seed_keypoints: 1500
     # Radius around a landmark's predicted position searched for its keypoint, pixels (> 0).
     guided_radius_px: 4
     # A guided match's descriptor distance must be at most this quantile of the seed inliers'
     # distances, in [0, 1] (the ratio test cannot judge a keypoint with a single candidate).
-    guided_distance_quantile: 0.95
+    guided_distance_quantile: 1
   # Landmarks triangulated from two consecutive left images.
   two_view:
     # Triangulate depthless keypoints matched between the newest two pairs' left images.

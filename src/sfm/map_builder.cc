@@ -367,8 +367,10 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
   const int oldest_slot = newest_slot - options_.registration.window_pairs + 1;
   std::vector<int64_t> ids;
   std::vector<cv::Mat> rows;
+  std::vector<int> newest;  // landmarks (index in ids) the newest pair sees
   for (const auto& [id, l] : w.landmarks) {
     if (l.last_slot < oldest_slot) continue;
+    if (l.last_slot == newest_slot) newest.push_back(static_cast<int>(ids.size()));
     ids.push_back(id);
     rows.push_back(l.descriptor);
   }
@@ -414,8 +416,10 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
   };
   cv::Mat rvec, tvec, inliers;
   bool guided = false;
-  if (o.guided_seed_keypoints > 0 && keypoints > o.guided_seed_keypoints) {
-    // Seed: the strongest keypoints against every landmark give a first pose.
+  if (o.guided_seed_keypoints > 0 && keypoints > o.guided_seed_keypoints &&
+      static_cast<int>(newest.size()) >= o.min_inliers) {
+    // Seed: the strongest keypoints against the newest pair's landmarks (the pair selection
+    // keeps its overlap with the new one near the target) give a first pose.
     std::vector<int> seed(keypoints);
     std::iota(seed.begin(), seed.end(), 0);
     std::stable_sort(seed.begin(), seed.end(), [&](int a, int b) {
@@ -423,7 +427,14 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
     });
     seed.resize(o.guided_seed_keypoints);
     std::sort(seed.begin(), seed.end());
-    take(MatchToLandmarks(pair.keypoint_descriptors, seed, train, norm, o.ratio));
+    cv::Mat newest_train(static_cast<int>(newest.size()), train.cols, train.type());
+    for (size_t i = 0; i < newest.size(); ++i) {
+      train.row(newest[i]).copyTo(newest_train.row(static_cast<int>(i)));
+    }
+    std::vector<LandmarkMatch> seed_matches =
+        MatchToLandmarks(pair.keypoint_descriptors, seed, newest_train, norm, o.ratio);
+    for (LandmarkMatch& m : seed_matches) m.landmark = newest[m.landmark];
+    take(seed_matches);
     if (SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers)) {
       std::vector<float> inlier_distance;
       for (int i = 0; i < inliers.rows; ++i) {

@@ -320,6 +320,28 @@ TEST_F(RunCliTest, NoAudioFallsBackToVisualSyncAndSaysSo) {
   EXPECT_NE(Slurp(PlaneRef() / "run.log").find("no audio"), std::string::npos);
 }
 
+// The synthetic dives' audio (clicks above 4 kHz over per-camera rumble) gives the exact offset,
+// either sign, without the visual fallback: at the old 8 kHz analysis rate every such dive fell
+// back to visual sync (docs/sync.md). A search of +-60 frames needs 4 s of audio: 6 s dives.
+TEST_F(RunCliTest, SynthDiveAudioGivesTheRenderedOffsetExactly) {
+  for (const int offset : {-23, 37}) {
+    SCOPED_TRACE(offset);
+    const fs::path dive = Out("audio_dive_" + std::to_string(offset));
+    const testing::CommandResult s = RunReefmesh(
+        "synth --preset tiny --seed 11 --duration 6 --set blur.stretches=0 --set "
+        "right_offset_frames=" +
+        std::to_string(offset) + " --out " + dive.string());
+    ASSERT_EQ(s.code, 0) << s.output;
+    const fs::path out = Out("audio_run_" + std::to_string(offset));
+    const testing::CommandResult r = RunReefmesh(RunArgs(dive, out, " --threads 2"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    const nlohmann::json sync = ReadJson(out / "run.json")["sync"];
+    EXPECT_EQ(sync["method"], "audio") << sync;
+    EXPECT_EQ(sync["offset_frames"], offset) << sync;
+    EXPECT_GE(sync["confidence"].get<double>(), 0.3) << sync;
+  }
+}
+
 // Frames [first, last] of the left video replaced through `spoil`; no pair may come from there.
 void ExpectNoPairInSpoiledStretch(const std::string& name, const std::string& flag,
                                   const std::function<void(cv::Mat&)>& spoil) {
