@@ -291,7 +291,12 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   DiveSource source(args.left_chapters, args.right_chapters, calib, config.video, config.sync,
                     config.select, covered);
   EnsureDir(fs::path(args.out_dir) / "pairs");
+  // A run killed mid-write (kill -9) leaves temporaries beside the files it was writing.
+  const int stale_temporaries = RemoveStaleTemporaries(args.out_dir);
   auto log = OpenRunLog(args.out_dir);
+  if (stale_temporaries > 0) {
+    log->info("removed {} temporary files of an interrupted run", stale_temporaries);
+  }
   log->info("reefmesh {} run: left {} right {} calib {}", kVersion, args.left_chapters.front(),
             args.right_chapters.front(), args.calib_path);
   if (args.segment) {

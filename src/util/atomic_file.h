@@ -13,6 +13,11 @@ namespace reefmesh {
 // ProcessingError naming `path` and the reason is thrown.
 void WriteAtomically(const std::string& path, const std::function<void(const std::string&)>& write);
 
+// Removes the temporary files WriteAtomically left under `dir` (recursively) when its process
+// died mid-write (kill -9, power cut): those whose writer process no longer exists. Files of a
+// process still running (another run writing there) are kept. Returns how many were removed.
+int RemoveStaleTemporaries(const std::string& dir);
+
 // Writes `contents` to `path` atomically (fsync before rename).
 void WriteTextAtomically(const std::string& path, const std::string& contents);
 

@@ -179,6 +179,10 @@ TEST_F(RunCliTest, KilledWithSigkillThenResumedGivesTheSameOutputs) {
   EXPECT_EQ(run["status"], "complete");
   EXPECT_EQ(run["counts"]["resumed_pairs"].get<int>(), finished);
   ExpectSameRunOutputs(Out("synth_ref"), out);
+  // The killed run's temporaries (a rename was slowed, so one was likely in flight) are gone.
+  for (const auto& entry : fs::recursive_directory_iterator(out)) {
+    EXPECT_NE(entry.path().filename().string().rfind(".tmp-", 0), 0u) << entry.path();
+  }
 }
 
 TEST_F(RunCliTest, SigtermStopsWithStatusInterruptedAndRerunCompletes) {

@@ -1,10 +1,13 @@
 #include "util/atomic_file.h"
 
+#include <gtest/gtest.h>
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 #include <sstream>
-
-#include <gtest/gtest.h>
+#include <string>
+#include <vector>
 
 #include "util/status.h"
 
@@ -17,6 +20,24 @@ fs::path FreshDir(const std::string& name) {
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;
+}
+
+// A temporary of a dead writer (kill -9 mid-write) goes; one of a live process, and every other
+// file, stays.
+TEST(AtomicFileTest, StaleTemporariesOfDeadWritersAreRemoved) {
+  const fs::path dir = FreshDir("stale");
+  fs::create_directories(dir / "pairs" / "3");
+  // 99999999 is above Linux's largest pid (4194304): no such process.
+  const fs::path dead = dir / "pairs" / "3" / ".tmp-99999999-0-points.ply";
+  const fs::path live = dir / (".tmp-" + std::to_string(getpid()) + "-1-run.json");
+  const std::vector<fs::path> kept = {live, dir / "pairs" / "3" / "row.json",
+                                      dir / ".tmp-notapid-x.txt", dir / ".tmp-12"};
+  for (const fs::path& p : kept) std::ofstream(p) << "x";
+  std::ofstream(dead) << "partial";
+  EXPECT_EQ(RemoveStaleTemporaries(dir.string()), 1);
+  EXPECT_FALSE(fs::exists(dead));
+  for (const fs::path& p : kept) EXPECT_TRUE(fs::exists(p)) << p;
+  EXPECT_EQ(RemoveStaleTemporaries((dir / "missing").string()), 0);
 }
 
 TEST(AtomicFileTest, WritesAndLeavesNoTemporary) {
