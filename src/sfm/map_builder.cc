@@ -109,23 +109,39 @@ struct LandmarkMatch {
   float distance = 0;
 };
 
+// Hamming for binary descriptors (ORB, AKAZE, BRISK), L2 for float ones (SIFT).
+int DescriptorNorm(const cv::Mat& descriptors) {
+  return descriptors.depth() == CV_8U ? cv::NORM_HAMMING : cv::NORM_L2;
+}
+
+// The nearest train row of each query row (brute force) that passes Lowe's ratio test, in query
+// order.
+std::vector<cv::DMatch> RatioTestedMatches(const cv::Mat& query, const cv::Mat& train,
+                                           double ratio) {
+  cv::BFMatcher matcher(DescriptorNorm(train));
+  std::vector<std::vector<cv::DMatch>> knn;
+  matcher.knnMatch(query, train, knn, 2);
+  std::vector<cv::DMatch> kept;
+  for (const auto& m : knn) {
+    if (m.empty()) continue;
+    if (m.size() == 2 && m[0].distance >= ratio * m[1].distance) continue;
+    kept.push_back(m[0]);
+  }
+  return kept;
+}
+
 // Brute-force nearest landmarks of the keypoints `keypoints` (rows of `descriptors`), Lowe
 // ratio test, in keypoint order.
 std::vector<LandmarkMatch> MatchToLandmarks(const cv::Mat& descriptors,
                                             const std::vector<int>& keypoints, const cv::Mat& train,
-                                            int norm, double ratio) {
+                                            double ratio) {
   cv::Mat query(static_cast<int>(keypoints.size()), descriptors.cols, descriptors.type());
   for (size_t i = 0; i < keypoints.size(); ++i) {
     descriptors.row(keypoints[i]).copyTo(query.row(static_cast<int>(i)));
   }
-  cv::BFMatcher matcher(norm);
-  std::vector<std::vector<cv::DMatch>> knn;
-  matcher.knnMatch(query, train, knn, 2);
   std::vector<LandmarkMatch> matches;
-  for (const auto& m : knn) {
-    if (m.empty()) continue;
-    if (m.size() == 2 && m[0].distance >= ratio * m[1].distance) continue;
-    matches.push_back({keypoints[m[0].queryIdx], m[0].trainIdx, m[0].distance});
+  for (const cv::DMatch& m : RatioTestedMatches(query, train, ratio)) {
+    matches.push_back({keypoints[m.queryIdx], m.trainIdx, m.distance});
   }
   return matches;
 }
@@ -387,7 +403,7 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
     landmarks.emplace_back(x.x(), x.y(), x.z());
   }
   const RegistrationOptions& o = options_.registration;
-  const int norm = train.depth() == CV_8U ? cv::NORM_HAMMING : cv::NORM_L2;
+  const int norm = DescriptorNorm(train);
   const StereoCalibration& c = rig_.calibration();
   const cv::Mat k(c.K1), dist = DistortionCoefficients(c.D1);
   const int keypoints = static_cast<int>(pair.keypoints_px.size());
@@ -432,7 +448,7 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
       train.row(newest[i]).copyTo(newest_train.row(static_cast<int>(i)));
     }
     std::vector<LandmarkMatch> seed_matches =
-        MatchToLandmarks(pair.keypoint_descriptors, seed, newest_train, norm, o.ratio);
+        MatchToLandmarks(pair.keypoint_descriptors, seed, newest_train, o.ratio);
     for (LandmarkMatch& m : seed_matches) m.landmark = newest[m.landmark];
     take(seed_matches);
     if (SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers)) {
@@ -455,7 +471,7 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
     // Every left keypoint may see a landmark, triangulated in this pair or not.
     std::vector<int> all(keypoints);
     std::iota(all.begin(), all.end(), 0);
-    take(MatchToLandmarks(pair.keypoint_descriptors, all, train, norm, o.ratio));
+    take(MatchToLandmarks(pair.keypoint_descriptors, all, train, o.ratio));
   }
   result->landmark_matches = static_cast<int>(object.size());
   result->guided = guided;
@@ -590,10 +606,8 @@ void MapBuilder::AddTwoViewLandmarks(const PairObservation& pair, PairRegistrati
       prev.depthless_descriptors.type() != wp.depthless_descriptors.type()) {
     return;
   }
-  const int norm = wp.depthless_descriptors.depth() == CV_8U ? cv::NORM_HAMMING : cv::NORM_L2;
-  cv::BFMatcher matcher(norm);
-  std::vector<std::vector<cv::DMatch>> knn;
-  matcher.knnMatch(wp.depthless_descriptors, prev.depthless_descriptors, knn, 2);
+  const std::vector<cv::DMatch> matches = RatioTestedMatches(
+      wp.depthless_descriptors, prev.depthless_descriptors, options_.two_view.ratio);
   const Eigen::Isometry3d world_from_prev = WorldFromCamFromParams(prev.cam_from_world);
   const Eigen::Isometry3d prev_from_world = world_from_prev.inverse();
   const Eigen::Isometry3d world_from_new = WorldFromCamFromParams(wp.cam_from_world);
@@ -603,11 +617,9 @@ void MapBuilder::AddTwoViewLandmarks(const PairObservation& pair, PairRegistrati
   const Eigen::Vector3d o1 = world_from_prev.translation(), o2 = world_from_new.translation();
   std::set<int> used_prev;
   const int64_t before = w.next_id;
-  for (const auto& m : knn) {
-    if (m.empty()) continue;
-    if (m.size() == 2 && m[0].distance >= options_.two_view.ratio * m[1].distance) continue;
-    const int kp_new = wp.depthless_keypoints[m[0].queryIdx];
-    const int kp_prev = prev.depthless_keypoints[m[0].trainIdx];
+  for (const cv::DMatch& m : matches) {
+    const int kp_new = wp.depthless_keypoints[m.queryIdx];
+    const int kp_prev = prev.depthless_keypoints[m.trainIdx];
     // The previous pair's keypoint may have become a landmark since (a track join).
     if (prev.landmark_of_keypoint[kp_prev] >= 0 || !used_prev.insert(kp_prev).second) continue;
     // Midpoint of the two lines of sight, in the world.
