@@ -19,6 +19,26 @@ constexpr double kSnowMinRangeM = 0.15;
 
 Eigen::Array3d ToArray(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
 
+// exp(-rate * distance) per channel, in single precision: the exponentials were a tenth of the
+// render time in double, and the 8-bit output does not need more.
+Eigen::Array3d Attenuate(const Eigen::Array3d& rate_per_m, double distance_m) {
+  const float d = static_cast<float>(distance_m);
+  return Eigen::Array3d(std::exp(static_cast<float>(-rate_per_m[0]) * d),
+                        std::exp(static_cast<float>(-rate_per_m[1]) * d),
+                        std::exp(static_cast<float>(-rate_per_m[2]) * d));
+}
+
+// x^p by multiplication when p is a small whole number (the presets' cone and vignetting
+// exponents are 3): std::pow was a tenth of the render time.
+double Power(double x, double p) {
+  constexpr int kMaxMultiplied = 8;
+  const int n = static_cast<int>(p);
+  if (n != p || n < 0 || n > kMaxMultiplied) return std::pow(x, p);
+  double r = 1.0;
+  for (int i = 0; i < n; ++i) r *= x;
+  return r;
+}
+
 struct Lamp {
   Eigen::Vector3d position, direction;
 };
@@ -48,8 +68,8 @@ Eigen::Array3d LampIrradiance(const SynthWaterOptions& w, const std::array<Lamp,
     const double cone = -l.dot(lamp.direction) / dist;
     if (cone <= 0) continue;
     const double facing = normal.isZero() ? 1.0 : std::max(0.0, normal.dot(l) / dist);
-    e += w.lamp_intensity * std::pow(cone, w.lamp_cone_exponent) * facing / (dist * dist) *
-         (-attenuation * dist).exp();
+    e += w.lamp_intensity * Power(cone, w.lamp_cone_exponent) * facing / (dist * dist) *
+         Attenuate(attenuation, dist);
   }
   return e;
 }
@@ -93,10 +113,10 @@ void RenderRadianceRows(const Scene& scene, const CameraModel& camera,
           const Eigen::Array3d irradiance = LampIrradiance(w, lamps[k], attenuation, p, n) +
                                             ambient * (0.55 + 0.45 * std::max(0.0, n.z()));
           const double range = hit->t;
-          sum += a.cast<double>().array() * irradiance * (-attenuation * range).exp() +
-                 backscatter * (1.0 - (-backscatter_rate * range).exp());
+          sum += a.cast<double>().array() * irradiance * Attenuate(attenuation, range) +
+                 backscatter * (1.0 - Attenuate(backscatter_rate, range));
         }
-        const Eigen::Array3d r = sum * inv_poses * std::pow(cos_axis, w.vignetting_power);
+        const Eigen::Array3d r = sum * inv_poses * Power(cos_axis, w.vignetting_power);
         out[u] =
             cv::Vec3f(static_cast<float>(r[0]), static_cast<float>(r[1]), static_cast<float>(r[2]));
       }

@@ -287,16 +287,17 @@ void FillGradientRows(HeightGrid& grid, int row_begin, int row_end) {
 }
 
 void FinishHeightGrid(HeightGrid& grid) {
-  constexpr int kT = HeightGrid::kTileCells;
-  grid.tile_cols = (grid.cols - 1 + kT - 1) / kT;
-  grid.tile_rows = (grid.rows - 1 + kT - 1) / kT;
-  grid.tile_max_m.assign(static_cast<size_t>(grid.tile_cols) * grid.tile_rows,
-                         -std::numeric_limits<float>::infinity());
-  constexpr int kB = HeightGrid::kBlockCells;
-  grid.block_cols = (grid.cols - 1 + kB - 1) / kB;
-  grid.block_rows = (grid.rows - 1 + kB - 1) / kB;
-  grid.block_max_m.assign(static_cast<size_t>(grid.block_cols) * grid.block_rows,
-                          -std::numeric_limits<float>::infinity());
+  const int cell_cols = grid.cols - 1, cell_rows = grid.rows - 1;
+  grid.max_levels.clear();
+  for (const int shift : HeightGrid::kMaxLevelShifts) {
+    HeightGrid::MaxLevel level;
+    level.shift = shift;
+    level.cols = ((cell_cols - 1) >> shift) + 1;
+    level.rows = ((cell_rows - 1) >> shift) + 1;
+    level.max_m.assign(static_cast<size_t>(level.cols) * level.rows,
+                       -std::numeric_limits<float>::infinity());
+    grid.max_levels.push_back(std::move(level));
+  }
   grid.min_z_m = std::numeric_limits<float>::infinity();
   grid.max_z_m = -std::numeric_limits<float>::infinity();
   for (int r = 0; r < grid.rows; ++r) {
@@ -304,18 +305,17 @@ void FinishHeightGrid(HeightGrid& grid) {
       const float z = grid.z_m[static_cast<size_t>(r) * grid.cols + c];
       grid.min_z_m = std::min(grid.min_z_m, z);
       grid.max_z_m = std::max(grid.max_z_m, z);
-      // A sample on a tile border bounds the cells of both tiles.
-      for (int tr = std::max(0, (r - 1) / kT); tr <= std::min(grid.tile_rows - 1, r / kT); ++tr) {
-        for (int tc = std::max(0, (c - 1) / kT); tc <= std::min(grid.tile_cols - 1, c / kT); ++tc) {
-          float& m = grid.tile_max_m[static_cast<size_t>(tr) * grid.tile_cols + tc];
-          m = std::max(m, z);
-        }
-      }
-      for (int br = std::max(0, (r - 1) / kB); br <= std::min(grid.block_rows - 1, r / kB); ++br) {
-        for (int bc = std::max(0, (c - 1) / kB); bc <= std::min(grid.block_cols - 1, c / kB);
-             ++bc) {
-          float& m = grid.block_max_m[static_cast<size_t>(br) * grid.block_cols + bc];
-          m = std::max(m, z);
+      // Sample (c, r) is a corner of cells c - 1 and c (r - 1 and r).
+      for (HeightGrid::MaxLevel& level : grid.max_levels) {
+        const int r0 = std::max(0, r - 1) >> level.shift,
+                  r1 = std::min(cell_rows - 1, r) >> level.shift;
+        const int c0 = std::max(0, c - 1) >> level.shift,
+                  c1 = std::min(cell_cols - 1, c) >> level.shift;
+        for (int sr = r0; sr <= r1; ++sr) {
+          for (int sc = c0; sc <= c1; ++sc) {
+            float& m = level.max_m[static_cast<size_t>(sr) * level.cols + sc];
+            m = std::max(m, z);
+          }
         }
       }
     }
@@ -366,66 +366,74 @@ void FillAlbedoRows(const SeafloorModel& model, AlbedoTexture& texture, int row_
 std::optional<RayHit> IntersectRay(const HeightGrid& grid, const Eigen::Vector3d& o,
                                    const Eigen::Vector3d& d) {
   if (!(d.z() < 0)) return std::nullopt;
-  constexpr double kNudge = 1e-9;  // metres of t past a cell border, to land in the next cell
+  constexpr double kNudge = 1e-9;  // metres of t past a square's border, to land in the next one
+  constexpr double kInf = std::numeric_limits<double>::infinity();
   const double s = grid.spacing_m;
-  const double x_lo = grid.origin_x_m, y_lo = grid.origin_y_m;
-  const double x_hi = x_lo + (grid.cols - 1) * s, y_hi = y_lo + (grid.rows - 1) * s;
+  const int cell_cols = grid.cols - 1, cell_rows = grid.rows - 1;
+  // The walk is in cell units: position (px, py) = (o - grid origin) / s + t * (dx, dy).
+  const double ox = (o.x() - grid.origin_x_m) / s, oy = (o.y() - grid.origin_y_m) / s;
+  const double dx = d.x() / s, dy = d.y() / s;
+  const double inv_dx = dx != 0 ? 1.0 / dx : kInf, inv_dy = dy != 0 ? 1.0 / dy : kInf;
+  // Exit parameter of the square of side n cells whose low corner is cell (c0, r0).
+  auto exit_t = [&](int c0, int r0, int n) {
+    const double tx = dx > 0 ? (c0 + n - ox) * inv_dx : dx < 0 ? (c0 - ox) * inv_dx : kInf;
+    const double ty = dy > 0 ? (r0 + n - oy) * inv_dy : dy < 0 ? (r0 - oy) * inv_dy : kInf;
+    return std::min(tx, ty);
+  };
   // Only the slab between the highest and lowest sample can hold the hit.
   double t = std::max(0.0, (grid.max_z_m - o.z()) / d.z());
   const double t_end = (grid.min_z_m - o.z()) / d.z();
-  // Exit parameter of the axis-aligned box [x0, x1] x [y0, y1].
-  auto exit_t = [&](double x0, double x1, double y0, double y1) {
-    double tx = std::numeric_limits<double>::infinity(), ty = tx;
-    if (d.x() > 0) tx = (x1 - o.x()) / d.x();
-    if (d.x() < 0) tx = (x0 - o.x()) / d.x();
-    if (d.y() > 0) ty = (y1 - o.y()) / d.y();
-    if (d.y() < 0) ty = (y0 - o.y()) / d.y();
-    return std::min(tx, ty);
-  };
-  constexpr int kT = HeightGrid::kTileCells;
-  constexpr int kB = HeightGrid::kBlockCells;
-  const double tile_m = kT * s, block_m = kB * s;
+  const int top = static_cast<int>(grid.max_levels.size());  // level top = cells
+  int level = top - 1;
+  int prev_c = -1, prev_r = -1;
   while (t <= t_end) {
-    const Eigen::Vector3d p = o + t * d;
-    if (p.x() < x_lo || p.x() > x_hi || p.y() < y_lo || p.y() > y_hi) return std::nullopt;
-    const int c = std::min(static_cast<int>((p.x() - x_lo) / s), grid.cols - 2);
-    const int r = std::min(static_cast<int>((p.y() - y_lo) / s), grid.rows - 2);
-    const int tc = c / kT, tr = r / kT;
-    const double tx0 = x_lo + tc * tile_m, ty0 = y_lo + tr * tile_m;
-    const double t_tile = exit_t(tx0, tx0 + tile_m, ty0, ty0 + tile_m);
-    if (o.z() + d.z() * t_tile > grid.tile_max_m[static_cast<size_t>(tr) * grid.tile_cols + tc]) {
-      t = t_tile + kNudge;  // the ray stays above this whole tile
-      continue;
+    const double px = ox + t * dx, py = oy + t * dy;
+    if (!(px >= 0 && px <= cell_cols && py >= 0 && py <= cell_rows)) return std::nullopt;
+    const int c = std::min(static_cast<int>(px), cell_cols - 1);
+    const int r = std::min(static_cast<int>(py), cell_rows - 1);
+    // After a step, climb to the coarsest square that is new to the walk: the squares above it
+    // were entered before and not skipped.
+    if (prev_c >= 0) {
+      while (level + 1 < top) {
+        const int shift = grid.max_levels[level + 1].shift;
+        if ((c >> shift) == (prev_c >> shift) && (r >> shift) == (prev_r >> shift)) break;
+        ++level;
+      }
     }
-    const int bc = c / kB, br = r / kB;
-    const double bx0 = x_lo + bc * block_m, by0 = y_lo + br * block_m;
-    const double t_block = exit_t(bx0, bx0 + block_m, by0, by0 + block_m);
-    if (o.z() + d.z() * t_block >
-        grid.block_max_m[static_cast<size_t>(br) * grid.block_cols + bc]) {
-      t = t_block + kNudge;  // above this whole block
+    prev_c = c;
+    prev_r = r;
+    if (level >= 0) {
+      const HeightGrid::MaxLevel& m = grid.max_levels[level];
+      const int n = 1 << m.shift;
+      const double t_exit = exit_t((c >> m.shift) << m.shift, (r >> m.shift) << m.shift, n);
+      if (o.z() + d.z() * t_exit > m.Max(c, r)) {
+        t = t_exit + kNudge;  // the ray stays above this whole square
+      } else {
+        --level;  // look inside it, at the same t
+        prev_c = -1;
+      }
       continue;
     }
     // Exact intersection with the bilinear patch of cell (c, r) over [t, t_cell].
-    const double cx0 = x_lo + c * s, cy0 = y_lo + r * s;
-    const double t_cell = std::min(exit_t(cx0, cx0 + s, cy0, cy0 + s), t_end);
+    const double t_cell = std::min(exit_t(c, r, 1), t_end);
     const double z00 = grid.At(c, r), z10 = grid.At(c + 1, r), z01 = grid.At(c, r + 1),
                  z11 = grid.At(c + 1, r + 1);
     const double b = z10 - z00, cc = z01 - z00, e = z00 - z10 - z01 + z11;
-    const double u0 = (p.x() - cx0) / s, v0 = (p.y() - cy0) / s;
-    const double du = d.x() / s, dv = d.y() / s;
-    const double C = p.z() - (z00 + b * u0 + cc * v0 + e * u0 * v0);
-    if (C <= 0) return RayHit{t, p};
-    const double B = d.z() - (b * du + cc * dv + e * (u0 * dv + v0 * du));
-    const double A = -e * du * dv;
+    const double u0 = px - c, v0 = py - r;
+    const double pz = o.z() + t * d.z();
+    const double C = pz - (z00 + b * u0 + cc * v0 + e * u0 * v0);
+    if (C <= 0) return RayHit{t, o + t * d};
+    const double B = d.z() - (b * dx + cc * dy + e * (u0 * dy + v0 * dx));
+    const double A = -e * dx * dy;
     const double len = t_cell - t;
-    double root = std::numeric_limits<double>::infinity();
+    double root = kInf;
     if (std::abs(A) * len < 1e-12 * std::abs(B)) {
       if (B < 0) root = -C / B;
     } else {
       const double disc = B * B - 4 * A * C;
       if (disc >= 0) {
         const double q = -0.5 * (B + std::copysign(std::sqrt(disc), B));
-        for (double cand : {q / A, q != 0 ? C / q : std::numeric_limits<double>::infinity()}) {
+        for (double cand : {q / A, q != 0 ? C / q : kInf}) {
           if (cand >= 0 && cand < root) root = cand;
         }
       }

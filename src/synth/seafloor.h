@@ -68,16 +68,19 @@ struct HeightGrid {
   std::vector<float> z_m;
   // Height gradient (dh/dx, dh/dy) per sample by central differences, for smooth shading.
   std::vector<float> gradient;
-  // Max height per tile of kTileCells x kTileCells cells, for skipping empty space.
-  static constexpr int kTileCells = 16;
-  int tile_cols = 0, tile_rows = 0;
-  std::vector<float> tile_max_m;
-  // The same per block of kBlockCells x kBlockCells cells: a second, finer skip level inside a
-  // tile that the ray enters below its maximum (most of a ray's cell steps were spent there).
-  static constexpr int kBlockCells = 4;
-  static_assert(kTileCells % kBlockCells == 0, "blocks tile the tiles");
-  int block_cols = 0, block_rows = 0;
-  std::vector<float> block_max_m;
+  // A max-mipmap for skipping empty space: level k holds the maximum height over squares of
+  // 2^shift x 2^shift cells (finest first); a sample on a square's border bounds both squares.
+  struct MaxLevel {
+    int shift = 0;
+    int cols = 0, rows = 0;
+    std::vector<float> max_m;
+    float Max(int c, int r) const {
+      return max_m[static_cast<size_t>(r >> shift) * cols + (c >> shift)];
+    }
+  };
+  // Square sides of 4, 16 and 64 cells: 2, 8 and 32 cm at the presets' 5 mm spacing.
+  static constexpr std::array<int, 3> kMaxLevelShifts{2, 4, 6};
+  std::vector<MaxLevel> max_levels;
   float min_z_m = 0, max_z_m = 0;
 
   double At(int c, int r) const { return z_m[static_cast<size_t>(r) * cols + c]; }
@@ -94,7 +97,7 @@ HeightGrid MakeHeightGrid(const Extent& extent, double spacing_m);
 void FillHeightRows(const SeafloorModel& model, HeightGrid& grid, int row_begin, int row_end);
 // Gradients for rows [row_begin, row_end); all heights must be filled.
 void FillGradientRows(HeightGrid& grid, int row_begin, int row_end);
-// Tile maxima and the height range; all heights must be filled.
+// The max-mipmap and the height range; all heights must be filled.
 void FinishHeightGrid(HeightGrid& grid);
 
 // Albedo texture, linear RGB, sampled bilinearly.
@@ -108,8 +111,9 @@ AlbedoTexture MakeAlbedoTexture(const Extent& extent, double spacing_m);
 void FillAlbedoRows(const SeafloorModel& model, AlbedoTexture& texture, int row_begin, int row_end);
 
 // First intersection of the ray origin + t * direction (t > 0) with the bilinear surface of the
-// grid: exact per cell (a quadratic in t), with whole tiles and then blocks skipped where the ray
-// stays above their maximum. Nothing when the ray leaves the grid or points upwards.
+// grid: exact per cell (a quadratic in t), walking the max-mipmap down from its coarsest level
+// and skipping every square the ray stays above. Nothing when the ray leaves the grid or points
+// upwards.
 struct RayHit {
   double t = 0;
   Eigen::Vector3d point_m;

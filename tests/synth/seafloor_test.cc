@@ -4,7 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "synth/camera.h"
 
@@ -69,6 +71,61 @@ TEST(SeafloorTest, PixelRayMeetsTheSurfaceAtTheGridDepthAndNotBefore) {
     }
   }
   EXPECT_EQ(hits, 3 * 15 * 17);
+}
+
+TEST(SeafloorTest, MaxMipmapBoundsEveryCellOfItsSquares) {
+  const SmallScene s;
+  ASSERT_EQ(s.grid.max_levels.size(), HeightGrid::kMaxLevelShifts.size());
+  for (const HeightGrid::MaxLevel& level : s.grid.max_levels) {
+    for (int r = 0; r + 1 < s.grid.rows; ++r) {
+      for (int c = 0; c + 1 < s.grid.cols; ++c) {
+        const double cell_max = std::max(
+            {s.grid.At(c, r), s.grid.At(c + 1, r), s.grid.At(c, r + 1), s.grid.At(c + 1, r + 1)});
+        ASSERT_GE(level.Max(c, r), cell_max)
+            << "shift " << level.shift << " cell " << c << "," << r;
+      }
+    }
+  }
+}
+
+TEST(SeafloorTest, ObliqueAndGrazingRaysFindTheFirstCrossing) {
+  // Rays far off nadir cross many squares of the max-mipmap above the surface before they hit:
+  // every skip must be safe. The reference is a 1 mm march (the grid has 10 mm cells).
+  const SmallScene s;
+  uint64_t state = 12345;
+  auto uniform = [&state] {  // a small LCG: the test needs no statistical quality
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<double>(state >> 11) / static_cast<double>(1ULL << 53);
+  };
+  int hits = 0;
+  for (int i = 0; i < 400; ++i) {
+    const double azimuth = 2 * M_PI * uniform();
+    const double off_nadir = (i % 2 == 0 ? 80.0 : 40.0) * uniform() * M_PI / 180.0;
+    const Eigen::Vector3d dir(std::sin(off_nadir) * std::cos(azimuth),
+                              std::sin(off_nadir) * std::sin(azimuth), -std::cos(off_nadir));
+    const Eigen::Vector3d origin(-2 + 5 * uniform(), -2 + 4 * uniform(), 0.5 + 1.5 * uniform());
+    const auto hit = IntersectRay(s.grid, origin, dir);
+    double first = std::numeric_limits<double>::infinity();
+    for (double t = 0.0; t < 10.0; t += 0.001) {
+      const Eigen::Vector3d q = origin + t * dir;
+      const double h = s.grid.Height(q.x(), q.y());
+      if (std::isnan(h)) break;  // left the grid
+      if (q.z() <= h) {
+        first = t;
+        break;
+      }
+    }
+    if (!hit) {
+      EXPECT_TRUE(std::isinf(first)) << "ray " << i << " missed a crossing at t = " << first;
+      continue;
+    }
+    ++hits;
+    EXPECT_NEAR(hit->point_m.z(), s.grid.Height(hit->point_m.x(), hit->point_m.y()), 1e-9);
+    // The march finds the crossing up to one step late, never earlier than the exact hit.
+    EXPECT_LE(hit->t, first + 1e-9) << "ray " << i;
+    EXPECT_GT(hit->t, first - 0.001 - 1e-9) << "ray " << i;
+  }
+  EXPECT_GT(hits, 300);
 }
 
 TEST(SeafloorTest, RayLeavingTheGridOrPointingUpMisses) {
