@@ -97,3 +97,7 @@ add_dependencies(batch_slurm_cli_test reefmesh)
 reefmesh_test(segment_alignment_test SOURCES sfm/segment_alignment_test.cc DEPS reefmesh_sfm)
 reefmesh_test(segments_cli_test SOURCES cli/segments_cli_test.cc DEPS reefmesh_io nlohmann_json::nlohmann_json)
 add_dependencies(segments_cli_test reefmesh)
+
+# synth -> run -> eval on a clear dive: the map's accuracy goals end to end (map owner).
+reefmesh_test(run_eval_cli_test SOURCES cli/run_eval_cli_test.cc DEPS nlohmann_json::nlohmann_json)
+add_dependencies(run_eval_cli_test reefmesh)
