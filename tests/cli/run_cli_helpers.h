@@ -97,6 +97,17 @@ inline nlohmann::json ReadJson(const std::filesystem::path& p) {
   return nlohmann::json::parse(in);
 }
 
+// `reefmesh eval` of the mesh and trajectory in run output `out` against synthetic dive `dive`;
+// returns eval.json (written into `out`).
+inline nlohmann::json EvalRunOutputs(const std::filesystem::path& dive,
+                                     const std::filesystem::path& out) {
+  const CommandResult r = RunReefmesh(
+      "eval --gt " + dive.string() + " --mesh " + (out / "mesh.ply").string() + " --trajectory " +
+      (out / "trajectory.txt").string() + " --out " + (out / "eval.json").string());
+  EXPECT_EQ(r.code, 0) << r.output;
+  return ReadJson(out / "eval.json");
+}
+
 // Lines of pairs.csv after the header, without columns whose name ends in _ms or _s_wall
 // (timings may differ between runs; pairs.csv has none today).
 inline std::vector<std::string> PairsCsvRowsWithoutTimings(const std::filesystem::path& csv) {

@@ -19,7 +19,6 @@
 namespace reefmesh {
 namespace {
 namespace fs = std::filesystem;
-using testing::ReadJson;
 using testing::RunReefmesh;
 
 class RunEvalCliTest : public ::testing::Test {
@@ -48,12 +47,7 @@ class RunEvalCliTest : public ::testing::Test {
         (Dive() / "right.mp4").string() + " --calib " + (Dive() / "calib.yaml").string() +
         " --out " + out.string() + " --threads 2" + extra);
     EXPECT_EQ(run.code, 0) << run.output;
-    const testing::CommandResult eval =
-        RunReefmesh("eval --gt " + Dive().string() + " --mesh " + (out / "mesh.ply").string() +
-                    " --trajectory " + (out / "trajectory.txt").string() + " --out " +
-                    (out / "eval.json").string());
-    EXPECT_EQ(eval.code, 0) << eval.output;
-    return ReadJson(out / "eval.json");
+    return testing::EvalRunOutputs(Dive(), out);
   }
 
   static fs::path* dir_;

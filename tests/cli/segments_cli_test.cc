@@ -63,14 +63,7 @@ class SegmentsCliTest : public ::testing::Test {
     for (const std::string& a : args) s += " " + a;
     return s;
   }
-  static nlohmann::json Eval(const fs::path& out) {
-    const testing::CommandResult r =
-        RunReefmesh("eval --gt " + Dive().string() + " --mesh " + (out / "mesh.ply").string() +
-                    " --trajectory " + (out / "trajectory.txt").string() + " --out " +
-                    (out / "eval.json").string());
-    EXPECT_EQ(r.code, 0) << r.output;
-    return ReadJson(out / "eval.json");
-  }
+  static nlohmann::json Eval(const fs::path& out) { return testing::EvalRunOutputs(Dive(), out); }
 
   void ExpectFailedJoinKeepsOwnFrames();
   void ExpectSegmentRunResumes();
