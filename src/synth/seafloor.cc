@@ -383,7 +383,8 @@ std::optional<RayHit> IntersectRay(const HeightGrid& grid, const Eigen::Vector3d
   // Only the slab between the highest and lowest sample can hold the hit.
   double t = std::max(0.0, (grid.max_z_m - o.z()) / d.z());
   const double t_end = (grid.min_z_m - o.z()) / d.z();
-  const int top = static_cast<int>(grid.max_levels.size());  // level top = cells
+  // Walk levels 0..top-1 are the mipmap's (finest first), level -1 is single cells.
+  const int top = static_cast<int>(grid.max_levels.size());
   int level = top - 1;
   int prev_c = -1, prev_r = -1;
   while (t <= t_end) {
