@@ -61,9 +61,10 @@ Command RegisterRunCommand(CLI::App& app) {
       "run",
       "Reconstruct a whole stereo dive: decode both videos, synchronise them (audio, else "
       "visual), select stereo pairs by sharpness and overlap, and reconstruct every pair in a "
-      "parallel flow graph. Writes pairs.csv, pairs/<index>/{stats.json,points.ply,row.json}, "
-      "run.json and run.log into --out. Ctrl-C finishes the pairs in flight and stops; running "
-      "the same command again resumes.");
+      "parallel flow graph that builds one map. Writes into --out: mesh.ply, points.ply, "
+      "trajectory.txt, colmap/, metrics.csv, preview.png, pairs.csv, pairs/<index>/ (each "
+      "finished pair, with its resume checkpoint), run.json and run.log. Ctrl-C finishes the "
+      "pairs in flight and stops; running the same command again resumes.");
   f->Add(cmd);
   cmd->add_flag("--resume", f->resume,
                 "Resume an interrupted run (also the default: finished pairs in --out are kept)");

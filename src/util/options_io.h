@@ -64,7 +64,7 @@ class YamlOptionsReader {
     if (!unknown.empty()) {
       std::string allowed;
       for (const auto& k : seen_) allowed += (allowed.empty() ? "" : ", ") + k;
-      throw InputError("unknown option " + unknown + " (known keys here: " + allowed + ")");
+      throw InputError("unknown configuration key " + unknown + " (known keys here: " + allowed + ")");
     }
   }
 
