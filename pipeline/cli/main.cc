@@ -2,12 +2,12 @@
 // and calls a command in pipeline/. Exit codes: 0 success; 2 for anything the user can fix
 // (usage, config, missing or invalid input); 1 for a failure while processing.
 
-#include <string>
-#include <vector>
-
-#include <CLI/CLI.hpp>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
+
+#include <CLI/CLI.hpp>
+#include <string>
+#include <vector>
 
 #include "cli/command.h"
 #include "reefmesh/version.h"
@@ -44,6 +44,17 @@ int Main(int argc, char** argv) {
   commands.push_back(RegisterBatchCommand(app));
   commands.push_back(RegisterMergeCommand(app));
 
+  // CLI11 answers an unknown command with "A subcommand is required": name it instead.
+  if (argc > 1 && argv[1][0] != '-' &&
+      app.get_subcommands([&](const CLI::App* sub) { return sub->get_name() == argv[1]; })
+          .empty()) {
+    std::string names;
+    for (const Command& command : commands) {
+      names += (names.empty() ? "" : ", ") + command.app->get_name();
+    }
+    spdlog::error("unknown command '{}' (commands: {}); see reefmesh --help", argv[1], names);
+    return kExitUser;
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

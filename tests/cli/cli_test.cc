@@ -1,15 +1,14 @@
 // Runs the reefmesh executable end to end: exit codes and messages.
+#include <gtest/gtest.h>
 #include <sys/wait.h>
 
 #include <array>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <string>
-
-#include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <string>
 
 namespace reefmesh {
 namespace {
@@ -32,7 +31,8 @@ CommandResult Reefmesh(const std::string& args) {
 }
 
 const std::string kImage = std::string(REEFMESH_TEST_DATA_DIR) + "/euvp/1.jpg";
-const std::string kGrey = std::string(REEFMESH_TEST_DATA_DIR) + "/clahe/inputs/uw_turbid_641x479.png";
+const std::string kGrey =
+    std::string(REEFMESH_TEST_DATA_DIR) + "/clahe/inputs/uw_turbid_641x479.png";
 
 fs::path FreshDir(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("reefmesh_cli_" + name);
@@ -57,16 +57,19 @@ TEST(CliTest, HelpAndVersion) {
 TEST(CliTest, EnhanceWritesOutputMatchingTheLibrary) {
   const fs::path dir = FreshDir("ok");
   const std::string out = (dir / "out.png").string();
-  const CommandResult r = Reefmesh("enhance --in " + kGrey + " --out " + out +
-                         " --distribution rayleigh --alpha 0.4 --tiles 8x8 --clip-limit 0.01");
+  const CommandResult r =
+      Reefmesh("enhance --in " + kGrey + " --out " + out +
+               " --distribution rayleigh --alpha 0.4 --tiles 8x8 --clip-limit 0.01");
   ASSERT_EQ(r.code, 0) << r.output;
   const cv::Mat written = cv::imread(out, cv::IMREAD_UNCHANGED);
-  const cv::Mat ref = cv::imread(std::string(REEFMESH_TEST_DATA_DIR) +
-                                     "/clahe/outputs/c21_uw_turbid_641x479_ray_a0.4_cl0.01_t8x8_nb256_full.png",
-                                 cv::IMREAD_UNCHANGED);
+  const cv::Mat ref =
+      cv::imread(std::string(REEFMESH_TEST_DATA_DIR) +
+                     "/clahe/outputs/c21_uw_turbid_641x479_ray_a0.4_cl0.01_t8x8_nb256_full.png",
+                 cv::IMREAD_UNCHANGED);
   ASSERT_FALSE(written.empty());
   EXPECT_EQ(cv::norm(written, ref, cv::NORM_INF), 0.0);
-  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator{}), 1);  // no temp left
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator{}),
+            1);  // no temp left
 }
 
 TEST(CliTest, ColourImageKeepsThreeChannels) {
@@ -108,6 +111,11 @@ TEST(CliTest, UserErrorsExitTwoAndNameTheProblem) {
   r = Reefmesh("enhance --in " + kGrey + out + " --set enhance.clahe.bins=3");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.output.find("enhance.clahe.bins"), std::string::npos) << r.output;
+
+  r = Reefmesh("frobnicate --in " + kGrey);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("unknown command 'frobnicate'"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("enhance"), std::string::npos) << r.output;  // the commands listed
 
   r = Reefmesh("enhance --in " + kGrey + " --out " + (dir / "o.unknownext").string());
   EXPECT_EQ(r.code, 2);
