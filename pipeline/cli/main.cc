@@ -45,15 +45,17 @@ int Main(int argc, char** argv) {
   commands.push_back(RegisterMergeCommand(app));
 
   // CLI11 answers an unknown command with "A subcommand is required": name it instead.
-  if (argc > 1 && argv[1][0] != '-' &&
-      app.get_subcommands([&](const CLI::App* sub) { return sub->get_name() == argv[1]; })
-          .empty()) {
+  if (argc > 1 && argv[1][0] != '-') {
+    bool known = false;
     std::string names;
     for (const Command& command : commands) {
+      known = known || command.app->get_name() == argv[1];
       names += (names.empty() ? "" : ", ") + command.app->get_name();
     }
-    spdlog::error("unknown command '{}' (commands: {}); see reefmesh --help", argv[1], names);
-    return kExitUser;
+    if (!known) {
+      spdlog::error("unknown command '{}' (commands: {}); see reefmesh --help", argv[1], names);
+      return kExitUser;
+    }
   }
   try {
     app.parse(argc, argv);

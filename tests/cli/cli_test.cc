@@ -68,8 +68,8 @@ TEST(CliTest, EnhanceWritesOutputMatchingTheLibrary) {
                  cv::IMREAD_UNCHANGED);
   ASSERT_FALSE(written.empty());
   EXPECT_EQ(cv::norm(written, ref, cv::NORM_INF), 0.0);
-  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator{}),
-            1);  // no temp left
+  // No temporary left beside the output.
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator{}), 1);
 }
 
 TEST(CliTest, ColourImageKeepsThreeChannels) {
