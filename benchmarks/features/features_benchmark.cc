@@ -15,6 +15,7 @@
 #include "enhance/enhance.h"
 #include "features/detect.h"
 #include "features/match.h"
+#include "features/opencv_sift.h"
 #include "features/outlier_rule.h"
 
 namespace {
@@ -66,6 +67,32 @@ void BM_SiftDetect(benchmark::State& state) {
   state.counters["keypoints"] = static_cast<double>(keypoints);
 }
 BENCHMARK(BM_SiftDetect)->Apply(SiftArgs);
+
+// The vendored SIFT's two halves on one image: building the scale space (into a reused object,
+// as the pipeline does) and detection with descriptors. Args: upsample (0/1), OpenCV threads.
+void BM_SiftScaleSpaceBuild(benchmark::State& state) {
+  cv::setNumThreads(static_cast<int>(state.range(1)));
+  reefmesh::SiftScaleSpace space;
+  for (auto _ : state) space.Build(Image(true), 3, 1.6, state.range(0) != 0);
+  state.counters["MB"] = static_cast<double>(space.bytes()) / 1e6;
+}
+void BM_SiftScaleSpaceDetect(benchmark::State& state) {
+  cv::setNumThreads(static_cast<int>(state.range(1)));
+  reefmesh::SiftScaleSpace space;
+  space.Build(Image(true), 3, 1.6, state.range(0) != 0);
+  std::vector<cv::KeyPoint> keypoints;
+  cv::Mat descriptors;
+  for (auto _ : state) space.DetectAndCompute(0, 0.04, 10.0, &keypoints, &descriptors);
+  state.counters["keypoints"] = static_cast<double>(keypoints.size());
+}
+void ScaleSpaceArgs(benchmark::internal::Benchmark* b) {
+  for (int threads : {2, 1})
+    for (int upsample : {1, 0}) b->Args({upsample, threads});
+  b->ArgNames({"upsample", "threads"});
+  b->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime();
+}
+BENCHMARK(BM_SiftScaleSpaceBuild)->Apply(ScaleSpaceArgs);
+BENCHMARK(BM_SiftScaleSpaceDetect)->Apply(ScaleSpaceArgs);
 
 void BM_SiftPair(benchmark::State& state) {
   const reefmesh::FeatureOptions o = SiftFromArgs(state);

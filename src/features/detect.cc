@@ -7,31 +7,11 @@
 #include <opencv2/imgproc.hpp>
 #include <string>
 
+#include "features/opencv_sift.h"
 #include "util/check.h"
 
 namespace reefmesh {
 namespace {
-
-// OpenCV packs the SIFT octave into the low byte of KeyPoint::octave as a signed char; the
-// upsampled first octave is -1.
-int SiftOctave(const cv::KeyPoint& k) {
-  const int octave = k.octave & 255;
-  return octave < 128 ? octave : (-128 | octave);
-}
-
-// Keeps the keypoints (and descriptor rows) whose index is in `keep`, in that order.
-Features Select(const Features& in, const std::vector<int>& keep) {
-  Features out;
-  out.keypoints.reserve(keep.size());
-  if (!keep.empty())
-    out.descriptors.create(static_cast<int>(keep.size()), in.descriptors.cols,
-                           in.descriptors.type());
-  for (size_t i = 0; i < keep.size(); ++i) {
-    out.keypoints.push_back(in.keypoints[keep[i]]);
-    in.descriptors.row(keep[i]).copyTo(out.descriptors.row(static_cast<int>(i)));
-  }
-  return out;
-}
 
 Features DetectWith(cv::Feature2D& detector, const cv::Mat& gray) {
   Features f;
@@ -40,7 +20,20 @@ Features DetectWith(cv::Feature2D& detector, const cv::Mat& gray) {
   return f;
 }
 
-Features DetectSiftOnce(const cv::Mat& gray, const SiftOptions& o, double contrast_threshold) {
+// Scales a keypoint list detected on `image` back to the pixel frame of `gray`.
+void ToInputPixels(const cv::Mat& gray, const cv::Mat& image, Features* f) {
+  if (image.size() == gray.size()) return;
+  // Pixel centres: small pixel x covers full-resolution [x*s, (x+1)*s), centre (x+0.5)*s-0.5.
+  const double sx = static_cast<double>(gray.cols) / image.cols;
+  const double sy = static_cast<double>(gray.rows) / image.rows;
+  for (cv::KeyPoint& k : f->keypoints) {
+    k.pt.x = static_cast<float>((k.pt.x + 0.5) * sx - 0.5);
+    k.pt.y = static_cast<float>((k.pt.y + 0.5) * sy - 0.5);
+    k.size = static_cast<float>(k.size * 0.5 * (sx + sy));
+  }
+}
+
+Features DetectSift(const cv::Mat& gray, const SiftOptions& o) {
   cv::Mat image = gray;
   if (o.downscale > 1.0) {
     const cv::Size small(std::max(1, static_cast<int>(std::lround(gray.cols / o.downscale))),
@@ -48,43 +41,21 @@ Features DetectSiftOnce(const cv::Mat& gray, const SiftOptions& o, double contra
     // Area averaging is the anti-aliased decimation; SIFT's sigma then applies at the new scale.
     cv::resize(gray, image, small, 0, 0, cv::INTER_AREA);
   }
-  // Without upsampling the budget must be applied after the first octave is dropped.
-  const int budget = o.upsample ? o.max_features : 0;
-  auto sift =
-      cv::SIFT::create(budget, o.octave_layers, contrast_threshold, o.edge_threshold, o.sigma);
-  Features f = DetectWith(*sift, image);
-  if (!o.upsample) {
-    std::vector<int> keep;
-    for (int i = 0; i < static_cast<int>(f.keypoints.size()); ++i) {
-      if (SiftOctave(f.keypoints[i]) >= 0) keep.push_back(i);
-    }
-    if (o.max_features > 0 && static_cast<int>(keep.size()) > o.max_features) {
-      std::stable_sort(keep.begin(), keep.end(), [&](int a, int b) {
-        return f.keypoints[a].response > f.keypoints[b].response;
-      });
-      keep.resize(o.max_features);
-    }
-    f = Select(f, keep);
-  }
-  if (image.size() != gray.size()) {
-    // Pixel centres: small pixel x covers full-resolution [x*s, (x+1)*s), centre (x+0.5)*s-0.5.
-    const double sx = static_cast<double>(gray.cols) / image.cols;
-    const double sy = static_cast<double>(gray.rows) / image.rows;
-    for (cv::KeyPoint& k : f.keypoints) {
-      k.pt.x = static_cast<float>((k.pt.x + 0.5) * sx - 0.5);
-      k.pt.y = static_cast<float>((k.pt.y + 0.5) * sy - 0.5);
-      k.size = static_cast<float>(k.size * 0.5 * (sx + sy));
-    }
-  }
-  return f;
-}
-
-Features DetectSift(const cv::Mat& gray, const SiftOptions& o) {
-  Features f = DetectSiftOnce(gray, o, o.contrast_threshold);
+  // One scale space per thread, kept between calls: a dive's frames all have one size, so its
+  // pyramids are allocated once per thread instead of once per image. Each thread owns its own.
+  thread_local SiftScaleSpace scale_space;
+  scale_space.Build(image, o.octave_layers, o.sigma, o.upsample);
+  Features f;
+  scale_space.DetectAndCompute(o.max_features, o.contrast_threshold, o.edge_threshold, &f.keypoints,
+                               &f.descriptors);
   const double wanted = o.min_keypoints_per_mpx * static_cast<double>(gray.total()) * 1e-6;
   if (static_cast<double>(f.keypoints.size()) < wanted) {
-    f = DetectSiftOnce(gray, o, o.contrast_threshold * o.low_contrast_factor);
+    // The retry changes only the detection threshold: the scale space is the same.
+    scale_space.DetectAndCompute(o.max_features, o.contrast_threshold * o.low_contrast_factor,
+                                 o.edge_threshold, &f.keypoints, &f.descriptors);
   }
+  if (f.keypoints.empty()) f.descriptors = cv::Mat();
+  ToInputPixels(gray, image, &f);
   return f;
 }
 

@@ -39,8 +39,8 @@ struct SiftOptions {
   double edge_threshold = 10.0;
   // Gaussian blur of the first octave's base image (> 0).
   double sigma = 1.6;
-  // Build the first octave on a 2x upsampled image (Lowe, OpenCV's behaviour). OpenCV 4.6 always
-  // upsamples; false drops the keypoints of that octave afterwards, so it does not save time.
+  // Build the first octave on a 2x upsampled image (Lowe, cv::SIFT); false starts at the input
+  // resolution: about 4x less detection work, about half the keypoints.
   bool upsample = true;
   // Detect on the image scaled by 1/downscale (>= 1) and map keypoints back to full-resolution
   // coordinates: the speed knob (SIFT time scales with the pixel count).
