@@ -65,14 +65,18 @@ bool DiveSource::DecodeOne() {
   const int64_t want_right = left.index - OffsetAt(sync_, left.time_s);
   // Advance the right stream to the frame that shows this instant (frames before it are skipped;
   // a right stream that starts later leaves early left frames without a partner).
-  while ((!right_valid_ || right_frame_.index < want_right) && right_->Read(&right_frame_)) {
+  while (!right_valid_ || right_frame_.index < want_right) {
+    // Read() decodes into the Mat it is given: a frame still shared with the buffer is left to
+    // it, so that no buffered frame is overwritten and none is copied.
+    if (right_frame_.image.u && right_frame_.image.u->refcount > 1) right_frame_.image = cv::Mat();
+    if (!right_->Read(&right_frame_)) break;
     right_valid_ = true;
   }
   if (!right_valid_ || right_frame_.index < want_right) return false;  // right stream ended
   if (right_frame_.index != want_right) return true;  // no partner yet (negative time): skip
 
-  BufferedFrame f{left.index, right_frame_.index, left.time_s, left.image.clone(),
-                  right_frame_.image.clone()};
+  BufferedFrame f{left.index, right_frame_.index, left.time_s, std::move(left.image),
+                  right_frame_.image};
   FrameObservation obs;
   obs.left_frame = f.left_frame;
   obs.time_s = f.time_s;
