@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Wall time of `reefmesh pair` on the 1280x720 FLSea pair (reading images to writing outputs),
-# with the per-stage times from stats.json, for SIFT at full resolution and detection downscaled.
+# with the per-stage times from stats.json, for SIFT at full resolution (first octave upsampled or
+# not) and detection downscaled.
 # Usage: benchmarks/pair_benchmark.sh [path/to/reefmesh]   (run on an idle machine)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -8,7 +9,7 @@ BIN=${1:-build/bin/reefmesh}
 DATA=tests/data/flsea
 OUT=$(mktemp -d)
 trap 'rm -rf "$OUT"' EXIT
-for setting in "downscale=1" "downscale=1.5" "downscale=2"; do
+for setting in "downscale=1" "upsample=false" "downscale=1.5" "downscale=2"; do
   for threads in 1 2; do
     start=$(date +%s.%N)
     OPENCV_FOR_THREADS_NUM=$threads "$BIN" pair --left $DATA/flsea_01_000006_left.png \

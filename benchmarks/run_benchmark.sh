@@ -7,7 +7,8 @@
 # The dive (`reefmesh synth --preset clear`, right offset 0 so that joined chapters stay in step)
 # is rendered once and cached in WORK. The machine may be shared: the load average is printed
 # next to every figure.
-# Usage: benchmarks/run_benchmark.sh [path/to/reefmesh] [work dir]   (env DURATION_S, default 6)
+# Usage: benchmarks/run_benchmark.sh [path/to/reefmesh] [work dir]   (env DURATION_S, default 6;
+#   env SET="key=value ..." passes each as --set to every run, e.g. SET=features.sift.upsample=false)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=$(realpath "${1:-build/bin/reefmesh}")
@@ -29,8 +30,10 @@ run() {
   rm -rf "$out"
   local load
   load=$(cut -d' ' -f1 /proc/loadavg)
+  local sets=()
+  for kv in ${SET:-}; do sets+=(--set "$kv"); done
   /usr/bin/time -v "$BIN" run --left "$chapters" --right "${chapters//left/right}" \
-    --calib "$DIVE/calib.yaml" --out "$out" --threads "$threads" > "$WORK/$name.log" 2> "$WORK/$name.time"
+    --calib "$DIVE/calib.yaml" --out "$out" --threads "$threads" "${sets[@]}" > "$WORK/$name.log" 2> "$WORK/$name.time"
   python3 - "$out/run.json" "$WORK/$name.time" "$name" "$threads" "$load" <<'PY'
 import json, re, sys
 r = json.load(open(sys.argv[1]))

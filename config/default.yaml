@@ -45,8 +45,9 @@ features:
     edge_threshold: 10
     # Gaussian blur of the first octave's base image (> 0).
     sigma: 1.6
-    # Build the first octave on a 2x upsampled image (Lowe, OpenCV's behaviour). OpenCV 4.6 always
-    # upsamples; false drops the keypoints of that octave afterwards, so it does not save time.
+    # Build the first octave on a 2x upsampled image (Lowe, cv::SIFT); false starts at the input
+    # resolution: about 4x less detection work, about half the keypoints (docs/run.md: the
+    # 1280x720 run at 1.3x instead of 0.7x real time, median error 4.7 instead of 4.2 mm).
     upsample: true
     # Detect on the image scaled by 1/downscale (>= 1) and map keypoints back to full-resolution
     # coordinates: the speed knob (SIFT time scales with the pixel count).
