@@ -195,6 +195,7 @@ TEST(PairDefaultsStudy, DefaultsGiveTheMostCorrectPoints) {
       {"center_window_always_judges",
        [](PairOptions& o) { o.filters.subpixel.center_window_min_zncc = -1; }},
       {"subpixel_on_enhanced", [](PairOptions& o) { o.filters.subpixel.on_enhanced = true; }},
+      {"sift_upsample=false", [](PairOptions& o) { o.features.sift.upsample = false; }},
   };
   std::map<std::string, int> correct;
   std::map<std::string, bool> meets_goal;
