@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Wall time of `reefmesh pair` on the 1280x720 FLSea pair (reading images to writing outputs),
+# Wall time of `reefmesh pair` on the 1280x720 FLSea pair: the whole process, and stats.json's
+# total (reading the images to writing the outputs, the measure: no process start-up),
 # with the per-stage times from stats.json, for SIFT at full resolution (first octave upsampled or
 # not) and detection downscaled.
 # Usage: benchmarks/pair_benchmark.sh [path/to/reefmesh]   (run on an idle machine)
@@ -19,7 +20,7 @@ for setting in "downscale=1" "upsample=false" "downscale=1.5" "downscale=2"; do
 import json, sys
 s = json.load(open(sys.argv[1]))
 t = s["time_ms"]
-print(f"sift.{sys.argv[2]:14s} threads {sys.argv[3]}  wall {float(sys.argv[5]) - float(sys.argv[4]):.3f} s  "
+print(f"sift.{sys.argv[2]:14s} threads {sys.argv[3]}  process wall {float(sys.argv[5]) - float(sys.argv[4]):.3f} s  "
       + "  ".join(f"{k} {v:.0f} ms" for k, v in t.items())
       + f"  matches {s['matches']['matched']} kept {s['matches']['after_filters']}")
 PY

@@ -1,6 +1,7 @@
 #include "pair_command.h"
 
 #include <algorithm>
+#include <chrono>
 #include <filesystem>
 
 #include <opencv2/imgproc.hpp>
@@ -125,12 +126,18 @@ void WritePairGeometry(const std::string& out_dir, const PairResult& r) {
 }
 
 PairStatus RunPairCommand(const PairCommandArgs& args, const Config& config) {
+  using Clock = std::chrono::steady_clock;
+  const auto ms_since = [](Clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  };
+  const Clock::time_point t_start = Clock::now();
   const cv::Mat left = ReadImage(args.left_path, "--left");
   const cv::Mat right = ReadImage(args.right_path, "--right");
   StereoCalibration calibration;
   const bool calibrated = !args.calib_path.empty();
   if (calibrated) calibration = ReadStereoCalibration(args.calib_path);
 
+  const double read_ms = ms_since(t_start);
   std::error_code ec;
   fs::create_directories(args.out_dir, ec);
   if (ec) throw ProcessingError("cannot create output folder " + args.out_dir + ": " + ec.message());
@@ -144,8 +151,13 @@ PairStatus RunPairCommand(const PairCommandArgs& args, const Config& config) {
   stats["image_size"] = {left.cols, left.rows};
   stats["options"] = ConfigToJson(config);
 
+  const Clock::time_point t_write = Clock::now();
   if (calibrated && result.num_valid_points() > 0) WritePairGeometry(args.out_dir, result);
   WriteImage((fs::path(args.out_dir) / "matches.png").string(), DrawPairMatches(left, right, result));
+  // From reading the images to the last output before stats.json (process start-up excluded).
+  stats["time_ms"]["read"] = read_ms;
+  stats["time_ms"]["write"] = ms_since(t_write);
+  stats["time_ms"]["total"] = ms_since(t_start);
   WriteTextAtomically((fs::path(args.out_dir) / "stats.json").string(), stats.dump(2) + "\n");
 
   const auto& m = stats["matches"];

@@ -79,6 +79,11 @@ TEST(PairCliTest, CalibratedPairWritesPointsMeshMatchesAndStats) {
   EXPECT_GE(stats["matches"]["matched"].get<int>(), stats["matches"]["after_outlier_rule"].get<int>());
   EXPECT_EQ(stats["options"]["enhance"]["method"], "clahe");
   EXPECT_TRUE(stats["time_ms"].contains("detect"));
+  // The total runs from reading the images to writing the outputs: it holds every stage.
+  double stages_ms = 0;
+  for (const char* k : {"read", "enhance", "detect", "match", "filter", "triangulate", "mesh", "write"})
+    stages_ms += stats["time_ms"][k].get<double>();
+  EXPECT_GE(stats["time_ms"]["total"].get<double>(), stages_ms);
   EXPECT_FALSE(stats["software"]["version"].get<std::string>().empty());
   EXPECT_FALSE(cv::imread((out / "matches.png").string()).empty());
 }
