@@ -58,4 +58,9 @@ j = {n: json.load(open(f"{w}/out_{n}/run.json")) for n in ("short1", "short2", "
 print(f"speed-up 1 -> 2 threads: {j['short1']['wall_s'] / j['short2']['wall_s']:.2f}x (goal >= 1.7x)")
 print(f"real time on 2 threads: {j['short2']['real_time_factor']:.2f}x (goal >= 2x)")
 print(f"peak RSS 5x longer / short: {j['long2']['peak_rss_mb'] / j['short2']['peak_rss_mb']:.3f} (goal <= 1.10)")
+# Issue 7's form of the goal: within 10 % of the short run's peak plus the map's growth.
+growth_mb = (j['long2']['map']['map_bytes'] - j['short2']['map']['map_bytes']) / 2**20
+bound_mb = 1.10 * j['short2']['peak_rss_mb'] + growth_mb
+print(f"peak RSS 5x longer {j['long2']['peak_rss_mb']:.0f} MB against 1.10 x short + map growth "
+      f"{growth_mb:.0f} MB = {bound_mb:.0f} MB: {'within' if j['long2']['peak_rss_mb'] <= bound_mb else 'over'}")
 PY

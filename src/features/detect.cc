@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <optional>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <string>
@@ -42,8 +43,18 @@ Features DetectSift(const cv::Mat& gray, const SiftOptions& o) {
     cv::resize(gray, image, small, 0, 0, cv::INTER_AREA);
   }
   // One scale space per thread, kept between calls: a dive's frames all have one size, so its
-  // pyramids are allocated once per thread instead of once per image. Each thread owns its own.
-  thread_local SiftScaleSpace scale_space;
+  // pyramids are allocated once per thread instead of once per image. Each thread owns its own;
+  // a nested call on the same thread (a task taken while OpenCV's loops wait) gets a fresh one.
+  thread_local SiftScaleSpace kept;
+  thread_local bool kept_in_use = false;
+  std::optional<SiftScaleSpace> nested;
+  SiftScaleSpace& scale_space = kept_in_use ? nested.emplace() : kept;
+  struct InUse {
+    bool* flag;
+    bool was;
+    ~InUse() { *flag = was; }
+  } in_use{&kept_in_use, kept_in_use};
+  kept_in_use = true;
   scale_space.Build(image, o.octave_layers, o.sigma, o.upsample);
   Features f;
   scale_space.DetectAndCompute(o.max_features, o.contrast_threshold, o.edge_threshold, &f.keypoints,
