@@ -441,12 +441,19 @@ map:
     enabled: true
     # Lowe ratio of their descriptor matches.
     ratio: 0.8
+    # Match each keypoint only against keypoints of the other image within this distance of its
+    # epipolar line under the two registered poses, pixels (ratio test among those); 0 matches
+    # against all depthless keypoints.
+    max_epipolar_px: 0
     # Smallest angle between the two lines of sight, degrees (depth is ill-posed below it).
     min_parallax_deg: 2
     # Largest reprojection error in either image, pixels.
     max_error_px: 1.5
     # A depthless keypoint that is a PnP inlier of a landmark joins its track (adds a view).
     join_depthless_inliers: true
+    # Landmarks seen only by left cameras (no stereo point) take part in registration and bundle
+    # adjustment; false keeps them for the surface only, so their weaker depth cannot pull poses.
+    constrain_poses: true
   # Windowed bundle adjustment.
   bundle_adjustment:
     # Refine the last pairs' poses and landmarks after each registration.

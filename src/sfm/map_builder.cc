@@ -130,6 +130,53 @@ std::vector<cv::DMatch> RatioTestedMatches(const cv::Mat& query, const cv::Mat& 
   return kept;
 }
 
+// Matches of query rows to train rows among the candidates that lie within `max_distance_px`
+// of the query's epipolar line: `essential` maps a normalised train point to the line in the
+// query image (l = E x_train); `scale_px` converts normalised distances to pixels. Lowe ratio
+// among the candidates (a single candidate passes), then each train row kept for its best query.
+std::vector<cv::DMatch> EpipolarGuidedMatches(const cv::Mat& query, const cv::Mat& train,
+                                              const std::vector<Eigen::Vector2d>& query_normalized,
+                                              const std::vector<Eigen::Vector2d>& train_normalized,
+                                              const Eigen::Matrix3d& essential, double scale_px,
+                                              double max_distance_px, double ratio) {
+  const int norm = DescriptorNorm(train);
+  std::vector<Eigen::Vector3d> lines(train_normalized.size());
+  for (size_t j = 0; j < train_normalized.size(); ++j) {
+    const Eigen::Vector3d l = essential * train_normalized[j].homogeneous();
+    const double n = l.head<2>().norm();
+    lines[j] = n > 0 ? Eigen::Vector3d(l / n) : Eigen::Vector3d::Zero();
+  }
+  const double max_distance = max_distance_px / scale_px;
+  std::vector<cv::DMatch> best_of_train(train_normalized.size(), cv::DMatch(-1, -1, 0.f));
+  for (size_t i = 0; i < query_normalized.size(); ++i) {
+    const Eigen::Vector3d x = query_normalized[i].homogeneous();
+    double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
+    int j1 = -1;
+    for (size_t j = 0; j < lines.size(); ++j) {
+      if (lines[j].isZero() || std::abs(lines[j].dot(x)) > max_distance) continue;
+      const double d =
+          cv::norm(query.row(static_cast<int>(i)), train.row(static_cast<int>(j)), norm);
+      if (d < d1) {
+        d2 = d1;
+        d1 = d;
+        j1 = static_cast<int>(j);
+      } else if (d < d2) {
+        d2 = d;
+      }
+    }
+    if (j1 < 0 || (std::isfinite(d2) && d1 >= ratio * d2)) continue;
+    cv::DMatch& b = best_of_train[j1];
+    if (b.queryIdx < 0 || d1 < b.distance)
+      b = cv::DMatch(static_cast<int>(i), j1, static_cast<float>(d1));
+  }
+  std::vector<cv::DMatch> kept;
+  for (const cv::DMatch& m : best_of_train)
+    if (m.queryIdx >= 0) kept.push_back(m);
+  std::sort(kept.begin(), kept.end(),
+            [](const cv::DMatch& a, const cv::DMatch& b) { return a.queryIdx < b.queryIdx; });
+  return kept;
+}
+
 // Brute-force nearest landmarks of the keypoints `keypoints` (rows of `descriptors`), Lowe
 // ratio test, in keypoint order.
 std::vector<LandmarkMatch> MatchToLandmarks(const cv::Mat& descriptors,
@@ -254,6 +301,7 @@ Status RegistrationOptions::Check() const {
 
 Status TwoViewOptions::Check() const {
   return FirstError({CheckRange("ratio", ratio, 0.0, 1.0),
+                     CheckAtLeast("max_epipolar_px", max_epipolar_px, 0.0),
                      CheckRange("min_parallax_deg", min_parallax_deg, 0.0, 90.0),
                      CheckPositive("max_error_px", max_error_px)});
 }
@@ -386,6 +434,7 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
   std::vector<int> newest;  // landmarks (index in ids) the newest pair sees
   for (const auto& [id, l] : w.landmarks) {
     if (l.last_slot < oldest_slot) continue;
+    if (!l.stereo && !options_.two_view.constrain_poses) continue;
     if (l.last_slot == newest_slot) newest.push_back(static_cast<int>(ids.size()));
     ids.push_back(id);
     rows.push_back(l.descriptor);
@@ -606,13 +655,29 @@ void MapBuilder::AddTwoViewLandmarks(const PairObservation& pair, PairRegistrati
       prev.depthless_descriptors.type() != wp.depthless_descriptors.type()) {
     return;
   }
-  const std::vector<cv::DMatch> matches = RatioTestedMatches(
-      wp.depthless_descriptors, prev.depthless_descriptors, options_.two_view.ratio);
   const Eigen::Isometry3d world_from_prev = WorldFromCamFromParams(prev.cam_from_world);
   const Eigen::Isometry3d prev_from_world = world_from_prev.inverse();
   const Eigen::Isometry3d world_from_new = WorldFromCamFromParams(wp.cam_from_world);
   const Eigen::Isometry3d new_from_world = world_from_new.inverse();
   const double focal_px = rig_.calibration().K1(0, 0);
+  std::vector<cv::DMatch> matches;
+  if (options_.two_view.max_epipolar_px > 0) {
+    // x_new^T E x_prev = 0 with E = [t]x R, (R, t) = new_from_prev.
+    const Eigen::Isometry3d new_from_prev = new_from_world * world_from_prev;
+    const Eigen::Vector3d t = new_from_prev.translation();
+    Eigen::Matrix3d t_cross;
+    t_cross << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
+    std::vector<Eigen::Vector2d> new_normalized, prev_normalized;
+    for (int kp : wp.depthless_keypoints) new_normalized.push_back(wp.left_normalized[kp]);
+    for (int kp : prev.depthless_keypoints) prev_normalized.push_back(prev.left_normalized[kp]);
+    matches =
+        EpipolarGuidedMatches(wp.depthless_descriptors, prev.depthless_descriptors, new_normalized,
+                              prev_normalized, t_cross * new_from_prev.linear(), focal_px,
+                              options_.two_view.max_epipolar_px, options_.two_view.ratio);
+  } else {
+    matches = RatioTestedMatches(wp.depthless_descriptors, prev.depthless_descriptors,
+                                 options_.two_view.ratio);
+  }
   const double min_cos = std::cos(options_.two_view.min_parallax_deg * std::numbers::pi / 180.0);
   const Eigen::Vector3d o1 = world_from_prev.translation(), o2 = world_from_new.translation();
   std::set<int> used_prev;
@@ -674,7 +739,7 @@ void MapBuilder::Adjust() {
     // A landmark seen by one camera of one pair has no depth constraint: leave it out.
     int observations = 0;
     for (const auto& [slot, kp] : l.track) observations += w.Find(slot) ? 1 : 0;
-    if (!l.stereo && observations < 2) continue;
+    if (!l.stereo && (observations < 2 || !options_.two_view.constrain_poses)) continue;
     for (const auto& [slot, kp] : l.track) {
       Window::Pair* wp = w.Find(slot);
       if (!wp) continue;

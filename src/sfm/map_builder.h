@@ -87,21 +87,30 @@ struct TwoViewOptions {
   bool enabled = true;
   // Lowe ratio of their descriptor matches.
   double ratio = 0.8;
+  // Match each keypoint only against keypoints of the other image within this distance of its
+  // epipolar line under the two registered poses, pixels (ratio test among those); 0 matches
+  // against all depthless keypoints.
+  double max_epipolar_px = 0.0;
   // Smallest angle between the two lines of sight, degrees (depth is ill-posed below it).
   double min_parallax_deg = 2.0;
   // Largest reprojection error in either image, pixels.
   double max_error_px = 1.5;
   // A depthless keypoint that is a PnP inlier of a landmark joins its track (adds a view).
   bool join_depthless_inliers = true;
+  // Landmarks seen only by left cameras (no stereo point) take part in registration and bundle
+  // adjustment; false keeps them for the surface only, so their weaker depth cannot pull poses.
+  bool constrain_poses = true;
 
   Status Check() const;
   template <typename V>
   void Visit(V& v) {
     v("enabled", enabled);
     v("ratio", ratio);
+    v("max_epipolar_px", max_epipolar_px);
     v("min_parallax_deg", min_parallax_deg);
     v("max_error_px", max_error_px);
     v("join_depthless_inliers", join_depthless_inliers);
+    v("constrain_poses", constrain_poses);
   }
 };
 

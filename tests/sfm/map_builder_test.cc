@@ -392,6 +392,44 @@ TEST_F(MapBuilderTest, TwoViewLandmarksFillTheStripTheRightCameraMisses) {
   EXPECT_LT(PoseErrorsOf(on_run.builder->segment(0), scene).worst_position_m, 0.005);
 }
 
+// Epipolar-guided two-view matching (map.two_view.max_epipolar_px) and two-view landmarks kept
+// out of registration and adjustment (constrain_poses = false).
+TEST_F(MapBuilderTest, GuidedTwoViewMatchingAndSurfaceOnlyTwoViewLandmarks) {
+  const Scene scene = MakeScene(8, /*along_image_y=*/true);
+  const std::vector<Observation> obs = ObserveAll(rig_, scene, 0.25);
+  MapOptions guided;
+  guided.two_view.max_epipolar_px = 2.0;
+  MapOptions surface_only = guided;
+  surface_only.two_view.constrain_poses = false;
+  MapOptions off;
+  off.two_view.enabled = false;
+  const MapRun plain_run = Feed(rig_, obs), guided_run = Feed(rig_, obs, guided),
+               surface_run = Feed(rig_, obs, surface_only), off_run = Feed(rig_, obs, off);
+  auto made = [](const MapRun& run) {
+    int n = 0;
+    for (const PairRegistration& r : run.results) n += r.two_view_landmarks;
+    return n;
+  };
+  // Exact keypoints: every true match lies on its epipolar line, so the band loses none of them.
+  EXPECT_GE(made(guided_run), made(plain_run));
+  EXPECT_GT(made(surface_run), 100);
+  for (const MapRun* run : {&guided_run, &surface_run}) {
+    EXPECT_EQ(PointErrorsOf(run->builder->segment(0), scene, obs).impure_tracks, 0);
+    EXPECT_LT(PoseErrorsOf(run->builder->segment(0), scene).worst_position_m, 0.005);
+  }
+  // Kept out of registration and adjustment, two-view landmarks cannot move a pose.
+  const MapSegment &surface = surface_run.builder->segment(0),
+                   &without = off_run.builder->segment(0);
+  ASSERT_EQ(surface.pairs.size(), without.pairs.size());
+  for (size_t k = 0; k < surface.pairs.size(); ++k) {
+    EXPECT_LT((surface.pairs[k].world_from_left.translation() -
+               without.pairs[k].world_from_left.translation())
+                  .norm(),
+              1e-9)
+        << "pair " << k;
+  }
+}
+
 TEST_F(MapBuilderTest, SameInputsGiveBitIdenticalPoses) {
   const std::vector<Observation> obs = ObserveAll(rig_, scene_, 0.5);
   const MapRun a = Feed(rig_, obs), b = Feed(rig_, obs);
