@@ -458,8 +458,9 @@ map:
   bundle_adjustment:
     # Refine the last pairs' poses and landmarks after each registration.
     enabled: true
-    # Poses refined: the last this many registered pairs, of which the oldest stays fixed.
-    window_pairs: 5
+    # Poses refined: the last this many registered pairs, of which the oldest stays fixed
+    # (8 against 5: lower trajectory error on 4 of 6 test dives, equal on the others; docs/map.md).
+    window_pairs: 8
     # Levenberg-Marquardt iteration limit per adjustment.
     max_iterations: 15
     # Huber loss scale, pixels: observations beyond it count linearly, not quadratically.

@@ -118,7 +118,7 @@ struct BundleAdjustmentOptions {
   // Refine the last pairs' poses and landmarks after each registration.
   bool enabled = true;
   // Poses refined: the last this many registered pairs, of which the oldest stays fixed.
-  int window_pairs = 5;
+  int window_pairs = 8;
   // Levenberg-Marquardt iteration limit per adjustment.
   int max_iterations = 15;
   // Huber loss scale, pixels: observations beyond it count linearly, not quadratically.
