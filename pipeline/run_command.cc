@@ -140,8 +140,8 @@ std::string CheckpointPath(const std::string& out_dir, int64_t index) {
 }
 
 PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib,
-                        const DenseStereo* dense, const Config& config,
-                        const std::string& out_dir) {
+                        const PairRectifier& rectifier, const DenseStereo* dense,
+                        const Config& config, const std::string& out_dir) {
   PairOutcome o;
   o.pair_index = item.pair_index;
   if (auto row = ResumedRow(out_dir, item)) {
@@ -154,7 +154,7 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib,
       // A pair finished by an older version or a damaged checkpoint: recompute it.
     }
   }
-  const PairResult r = ReconstructPair(item.left, item.right, &calib, config.pair);
+  const PairResult r = ReconstructPair(item.left, item.right, &calib, config.pair, &rectifier);
   o.timings = r.timings;
   o.stats = PairStatsJson(r);
   o.row = RowFor(item);
@@ -313,6 +313,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
                source.sync().confidence);
 
   const StereoRig rig(calib, config.pair.rectification);
+  const PairRectifier rectifier(rig);  // the sub-pixel stage's maps, shared by every pair
   std::unique_ptr<DenseStereo> dense;
   if (config.dense.enabled) dense = std::make_unique<DenseStereo>(rig, config.dense);
   MapBuilder map(rig, config.map);
@@ -348,7 +349,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
     tbb::flow::limiter_node<StereoPairItem> limiter(g, config.run.max_pairs_in_flight);
     tbb::flow::function_node<StereoPairItem, PairOutcome> reconstruct(
         g, tbb::flow::unlimited, [&](StereoPairItem item) {
-          return Reconstruct(std::move(item), calib, dense.get(), config, args.out_dir);
+          return Reconstruct(std::move(item), calib, rectifier, dense.get(), config, args.out_dir);
         });
     tbb::flow::sequencer_node<PairOutcome> sequencer(
         g, [](const PairOutcome& o) { return static_cast<size_t>(o.pair_index); });

@@ -14,22 +14,22 @@
 namespace reefmesh {
 namespace {
 
-cv::Mat Rectify(const cv::Mat& gray, const char* which, const StereoRig& rig, const cv::Matx33d& K,
-                const std::vector<double>& D, const cv::Matx33d& R, const cv::Matx34d& P) {
+void CheckRectifyInput(const cv::Mat& gray, const char* which, cv::Size size) {
   if (gray.empty() || gray.channels() != 1 ||
       (gray.depth() != CV_8U && gray.depth() != CV_16U && gray.depth() != CV_32F)) {
     throw InputError(std::string("RectifyPair: the ") + which +
                      " image must be a single-channel 8-bit, 16-bit or float image");
   }
-  if (gray.size() != rig.image_size()) {
+  if (gray.size() != size) {
     throw InputError(std::string("RectifyPair: the ") + which + " image is " +
                      std::to_string(gray.cols) + "x" + std::to_string(gray.rows) +
-                     " but the calibration is for " + std::to_string(rig.image_size().width) + "x" +
-                     std::to_string(rig.image_size().height));
+                     " but the calibration is for " + std::to_string(size.width) + "x" +
+                     std::to_string(size.height));
   }
-  cv::Mat map_x, map_y, as_float, out;
-  cv::initUndistortRectifyMap(K, DistortionCoefficients(D), R, P, gray.size(), CV_32FC1, map_x,
-                              map_y);
+}
+
+cv::Mat Remap(const cv::Mat& gray, const cv::Mat& map_x, const cv::Mat& map_y) {
+  cv::Mat as_float, out;
   gray.convertTo(as_float, CV_32F);
   cv::remap(as_float, out, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
   return out;
@@ -137,12 +137,23 @@ Status SubpixelOptions::Check() const {
   });
 }
 
+PairRectifier::PairRectifier(const StereoRig& rig) : size_(rig.image_size()) {
+  const StereoCalibration& c = rig.calibration();
+  cv::initUndistortRectifyMap(c.K1, DistortionCoefficients(c.D1), rig.rect_from_left(),
+                              rig.left_projection(), size_, CV_32FC1, left_x_, left_y_);
+  cv::initUndistortRectifyMap(c.K2, DistortionCoefficients(c.D2), rig.rect_from_right(),
+                              rig.right_projection(), size_, CV_32FC1, right_x_, right_y_);
+}
+
+RectifiedPair PairRectifier::Rectify(const cv::Mat& left_gray, const cv::Mat& right_gray) const {
+  CheckRectifyInput(left_gray, "left", size_);
+  CheckRectifyInput(right_gray, "right", size_);
+  return {Remap(left_gray, left_x_, left_y_), Remap(right_gray, right_x_, right_y_)};
+}
+
 RectifiedPair RectifyPair(const StereoRig& rig, const cv::Mat& left_gray,
                           const cv::Mat& right_gray) {
-  const StereoCalibration& c = rig.calibration();
-  return {
-      Rectify(left_gray, "left", rig, c.K1, c.D1, rig.rect_from_left(), rig.left_projection()),
-      Rectify(right_gray, "right", rig, c.K2, c.D2, rig.rect_from_right(), rig.right_projection())};
+  return PairRectifier(rig).Rectify(left_gray, right_gray);
 }
 
 SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left_rect,

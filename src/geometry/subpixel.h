@@ -117,8 +117,21 @@ struct RectifiedPair {
   cv::Mat right;
 };
 
-// Rectifies a grey pair (CV_8UC1, CV_16UC1 or CV_32FC1 of the calibration's image size;
-// InputError otherwise) with cv::initUndistortRectifyMap and bilinear cv::remap.
+// The rectification maps of one rig (cv::initUndistortRectifyMap, float, about 15 MB at
+// 1280x720), built once and applied to every pair of that rig with bilinear cv::remap.
+class PairRectifier {
+ public:
+  explicit PairRectifier(const StereoRig& rig);
+  // Rectifies a grey pair (CV_8UC1, CV_16UC1 or CV_32FC1 of the rig's image size; InputError
+  // otherwise). Thread-safe.
+  RectifiedPair Rectify(const cv::Mat& left_gray, const cv::Mat& right_gray) const;
+
+ private:
+  cv::Size size_;
+  cv::Mat left_x_, left_y_, right_x_, right_y_;
+};
+
+// PairRectifier(rig).Rectify(left_gray, right_gray): for one pair of a rig.
 RectifiedPair RectifyPair(const StereoRig& rig, const cv::Mat& left_gray,
                           const cv::Mat& right_gray);
 

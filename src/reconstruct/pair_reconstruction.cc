@@ -91,7 +91,8 @@ void CheckPairImages(const cv::Mat& left, const cv::Mat& right,
 }
 
 PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
-                           const StereoCalibration* calibration, const PairOptions& options) {
+                           const StereoCalibration* calibration, const PairOptions& options,
+                           const PairRectifier* rectifier) {
   options.Check().ThrowIfInvalid();
   CheckPairImages(left, right, calibration);
 
@@ -109,7 +110,7 @@ PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
   const bool on_enhanced = options.filters.subpixel.on_enhanced;
   PairResult r = ReconstructFromFeatures(
       left, right, on_enhanced ? left_enh : left_gray, on_enhanced ? right_enh : right_gray,
-      std::move(left_features), std::move(right_features), calibration, options);
+      std::move(left_features), std::move(right_features), calibration, options, rectifier);
   r.timings.enhance_ms = enhance_ms;
   r.timings.detect_ms = detect_ms;
   return r;
@@ -119,7 +120,8 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
                                    const cv::Mat& left_gray, const cv::Mat& right_gray,
                                    Features left_features, Features right_features,
                                    const StereoCalibration* calibration,
-                                   const PairOptions& options) {
+                                   const PairOptions& options,
+                                   const PairRectifier* rectifier) {
   options.Check().ThrowIfInvalid();
   CheckPairImages(left, right, calibration);
   PairResult r;
@@ -158,7 +160,10 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
     return r;
   }
   RectifiedPair rectified;
-  if (options.filters.subpixel.enabled) rectified = RectifyPair(*rig, left_gray, right_gray);
+  if (options.filters.subpixel.enabled) {
+    rectified = rectifier ? rectifier->Rectify(left_gray, right_gray)
+                          : RectifyPair(*rig, left_gray, right_gray);
+  }
   r.filters = FilterMatches(*rig, left_px, right_px, options.filters,
                             options.filters.subpixel.enabled ? &rectified : nullptr);
   r.timings.filter_ms = t_filter.ElapsedMs();

@@ -100,8 +100,11 @@ struct PairResult {
 // With `calibration` null only matching, the paper's rule and F-RANSAC run. Throws InputError
 // when the images differ in size from each other or from the calibration (naming both sizes),
 // or for options that fail Check().
+// `rectifier`: the rectification maps of `calibration` with options.rectification, built once
+// by a caller that reconstructs many pairs of one rig; null builds them for this pair.
 PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
-                           const StereoCalibration* calibration, const PairOptions& options);
+                           const StereoCalibration* calibration, const PairOptions& options,
+                           const PairRectifier* rectifier = nullptr);
 
 // The stages of ReconstructPair, for callers that reuse enhancement and detection across runs
 // (the study detects once per image, enhancement and detector and matches many times).
@@ -119,8 +122,8 @@ void CheckPairImages(const cv::Mat& left, const cv::Mat& right,
 PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
                                    const cv::Mat& left_gray, const cv::Mat& right_gray,
                                    Features left_features, Features right_features,
-                                   const StereoCalibration* calibration,
-                                   const PairOptions& options);
+                                   const StereoCalibration* calibration, const PairOptions& options,
+                                   const PairRectifier* rectifier = nullptr);
 
 // Grey 8-bit version of an enhanced image, as the detectors take it.
 cv::Mat ToGray8(const cv::Mat& image);

@@ -143,5 +143,34 @@ TEST(SubpixelTest, RectifyPairOfAnIdealRigIsTheIdentity) {
   EXPECT_THROW(RectifyPair(rig, cv::Mat(120, 200, CV_8UC3), right8), InputError);
 }
 
+TEST(SubpixelTest, PairRectifierReusesOneRigsMapsForEveryPair) {
+  // A distorted, rotated rig: the maps are not the identity, so a wrong map would show.
+  StereoCalibration c;
+  c.image_width = 200;
+  c.image_height = 120;
+  c.K1 = cv::Matx33d(300, 0, 101.5, 0, 305, 58.0, 0, 0, 1);
+  c.K2 = cv::Matx33d(298, 0, 97.0, 0, 301, 61.5, 0, 0, 1);
+  c.D1 = {-0.12, 0.03, 0.001, -0.002, 0};
+  c.D2 = {-0.10, 0.02, -0.001, 0.001, 0};
+  cv::Rodrigues(cv::Vec3d(0.01, -0.02, 0.005), c.R);
+  c.T = {-0.1, 0.002, 0.001};
+  const StereoRig rig(c);
+  const PairRectifier rectifier(rig);
+  for (const double shift : {3.0, 7.5}) {
+    const RectifiedPair src = ShiftedPair(shift);
+    cv::Mat left8, right8;
+    src.left.convertTo(left8, CV_8U);
+    src.right.convertTo(right8, CV_8U);
+    const RectifiedPair once = RectifyPair(rig, left8, right8);
+    const RectifiedPair shared = rectifier.Rectify(left8, right8);
+    EXPECT_EQ(cv::norm(shared.left, once.left, cv::NORM_INF), 0.0);
+    EXPECT_EQ(cv::norm(shared.right, once.right, cv::NORM_INF), 0.0);
+    cv::Mat left_f;
+    left8.convertTo(left_f, CV_32F);
+    EXPECT_GT(cv::norm(shared.left, left_f, cv::NORM_INF), 1.0);  // really rectified
+  }
+  EXPECT_THROW(rectifier.Rectify(cv::Mat(10, 10, CV_8U), cv::Mat(10, 10, CV_8U)), InputError);
+}
+
 }  // namespace
 }  // namespace reefmesh
