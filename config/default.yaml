@@ -483,6 +483,54 @@ map:
     outlier_min_m: 0.03
     # Drop a mesh triangle whose longest 3D edge exceeds this many cell sizes (holes stay holes).
     max_edge_cells: 6
+  # Dense points from each pair's left image and the next pair's, where stereo has none.
+  motion_stereo:
+    # Match consecutive pairs' left images and fuse their points where stereo has none.
+    enabled: true
+    # Match at most this wide, pixels: wider images are scaled down to it (never up).
+    max_width_px: 640
+    # Smallest angle the baseline subtends at the middle of the depth range, degrees; shorter
+    # motion is skipped (depth would be ill-posed).
+    min_parallax_deg: 3
+    # The disparity search spans the given depth range widened by this fraction on both ends.
+    depth_margin: 0.3
+    # Skip a pair of views whose search would need more disparities than this (very deep relief).
+    max_disparities: 256
+    # The rectified canvas grows to hold the whole reference image, up to this many times the
+    # image's width and height (beyond, the rectified images are scaled down to fit).
+    max_canvas_scale: 1.5
+    # SGBM matching block side, pixels (odd); larger than the stereo's 5, as the views differ
+    # more.
+    block_size: 11
+    # SGBM uniqueness margin, percent.
+    uniqueness_ratio: 20
+    # Speckle filter: connected disparity regions smaller than this many pixels are dropped...
+    speckle_window_px: 100
+    # ...where neighbours differ by at most this many disparity pixels.
+    speckle_range_px: 2
+    # Largest left-right disparity disagreement, pixels at the matching resolution.
+    max_lr_difference_px: 1
+    # Keep one point per this many pixels in each direction of the matching resolution.
+    sample_stride_px: 2
+    # Reference pixels nearer the start of the other view's content in their rectified row than
+    # this percentile of the row's disparities are dropped: their partner is outside that view,
+    # and SGBM gives them a false, too-deep match.
+    edge_disparity_percentile: 90
+    # Where the reference image's stereo dense points give a depth (their mean over a cell of
+    # agreement_cell_px), a point farther than this fraction of that depth from it is not fused
+    # (a wrong match of either); 0 fuses it anyway.
+    max_stereo_disagreement: 0.03
+    # Side of those cells, pixels at the matching size.
+    agreement_cell_px: 4
+    # > 0: fuse a point only if its cell (this many pixels square at the matching size) holds no
+    # stereo dense point, so motion stereo only fills stereo's gaps; 0: fuse it there too
+    # (checked as above: its longer baseline makes it the more accurate one; docs/map.md).
+    fill_cell_px: 0
+    # Fusion weight of one point (the map's dense_weight is that of a stereo dense point).
+    weight: 0.25
+    # Match each pair's left image against the previous pair's too, not only the next one's (a
+    # segment's last pair always uses the previous one).
+    both_neighbours: false
   # Fusion weight of a landmark per pair that saw it.
   landmark_weight: 1
   # Fusion weight of one dense (semi-global matching) point: a cell needs several agreeing dense

@@ -3,6 +3,7 @@
 #include <cstring>
 #include <fstream>
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "util/atomic_file.h"
 #include "util/status.h"
@@ -10,7 +11,7 @@
 namespace reefmesh {
 namespace {
 
-constexpr char kMagic[8] = {'R', 'M', 'P', 'A', 'I', 'R', '0', '2'};
+constexpr char kMagic[8] = {'R', 'M', 'P', 'A', 'I', 'R', '0', '3'};
 
 template <typename T>
 void Put(std::ofstream& out, const T& value) {
@@ -21,6 +22,14 @@ void PutVector(std::ofstream& out, const std::vector<T>& values) {
   Put<uint64_t>(out, values.size());
   out.write(reinterpret_cast<const char*>(values.data()),
             static_cast<std::streamsize>(values.size() * sizeof(T)));
+}
+
+// Images go in as PNG: lossless, so a resumed run matches the same pixels as the first.
+void PutImage(std::ofstream& out, const cv::Mat& image) {
+  std::vector<uchar> png;
+  if (!image.empty() && !cv::imencode(".png", image, png))
+    throw ProcessingError("cannot encode a pair checkpoint image");
+  PutVector(out, png);
 }
 
 class Reader {
@@ -98,6 +107,8 @@ void WritePairCheckpoint(const std::string& path, const PairObservation& pair) {
               static_cast<std::streamsize>(d.total() * d.elemSize()));
     PutVector(out, pair.dense_in_left);
     PutVector(out, pair.dense_colors);
+    PutImage(out, pair.motion_gray);
+    PutImage(out, pair.motion_color);
     out.flush();
     if (!out)
       throw ProcessingError("cannot write pair checkpoint " + path + ": " + std::strerror(errno));
@@ -137,8 +148,14 @@ PairObservation ReadPairCheckpoint(const std::string& path) {
   }
   p.dense_in_left = in.GetVector<cv::Vec3f>();
   p.dense_colors = in.GetVector<cv::Vec3b>();
-  if (p.left_px.size() != p.point_in_left.size() || p.right_px.size() != p.point_in_left.size() ||
-      p.colors.size() != p.point_in_left.size() ||
+  for (cv::Mat* image : {&p.motion_gray, &p.motion_color}) {
+    const std::vector<uchar> png = in.GetVector<uchar>();
+    if (png.empty()) continue;
+    *image = cv::imdecode(png, cv::IMREAD_UNCHANGED);
+    if (image->empty()) in.Fail();
+  }
+  if (in.Remaining() != 0 || p.left_px.size() != p.point_in_left.size() ||
+      p.right_px.size() != p.point_in_left.size() || p.colors.size() != p.point_in_left.size() ||
       p.dense_colors.size() != p.dense_in_left.size() ||
       p.point_keypoint.size() != p.point_in_left.size() ||
       static_cast<size_t>(rows) != p.keypoints_px.size() ||

@@ -20,6 +20,7 @@
 
 #include "dive_source.h"
 #include "geometry/dense_stereo.h"
+#include "geometry/motion_stereo.h"
 #include "io/dive_gt.h"
 #include "io/image_io.h"
 #include "io/ply.h"
@@ -178,9 +179,15 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib,
   o.observation = ObservationFor(item, r);
   if (dense && r.status == PairStatus::kOk) {
     const auto start = std::chrono::steady_clock::now();
+    const cv::Mat left_enhanced = Enhance(ToGray8(item.left), config.pair.enhance);
     const DensePoints d =
-        dense->Compute(Enhance(ToGray8(item.left), config.pair.enhance),
-                       Enhance(ToGray8(item.right), config.pair.enhance), item.left);
+        dense->Compute(left_enhanced, Enhance(ToGray8(item.right), config.pair.enhance), item.left);
+    if (config.map.motion_stereo.enabled) {
+      // Small copies of the left image for the map's motion stereo against the next pair.
+      const cv::Size size = MotionStereoSize(item.left.size(), config.map.motion_stereo);
+      cv::resize(left_enhanced, o.observation.motion_gray, size, 0, 0, cv::INTER_AREA);
+      cv::resize(item.left, o.observation.motion_color, size, 0, 0, cv::INTER_AREA);
+    }
     o.observation.dense_in_left = d.points_in_left;
     o.observation.dense_colors = d.colors;
     // Depth for every keypoint, so that registration can use all of them, not only the few that
@@ -489,6 +496,9 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
       {"segments", segments},
       {"registration", registration_counts},
       {"map_bytes", map.map_bytes()},
+      {"motion_stereo_points", map.motion_points()},
+      {"motion_stereo_skipped", map.motion_skipped()},
+      {"motion_stereo_disagreeing", map.motion_disagreeing()},
       {"world_frame", "left camera of the first selected pair (segment 0), OpenCV axes, metres"}};
   run["wall_s"] = wall_s;
   run["threads"] = threads;

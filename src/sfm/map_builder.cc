@@ -317,7 +317,8 @@ Status MapOptions::Check() const {
   return FirstError(
       {registration.Check().WithPrefix("registration."), two_view.Check().WithPrefix("two_view."),
        bundle_adjustment.Check().WithPrefix("bundle_adjustment."),
-       fusion.Check().WithPrefix("fusion."), CheckPositive("landmark_weight", landmark_weight),
+       fusion.Check().WithPrefix("fusion."), motion_stereo.Check().WithPrefix("motion_stereo."),
+       CheckPositive("landmark_weight", landmark_weight),
        CheckAtLeast("dense_weight", dense_weight, 0.0)});
 }
 
@@ -332,6 +333,9 @@ struct MapBuilder::Window {
     std::vector<int64_t> landmark_of_keypoint;       // -1: none
     std::vector<cv::Vec3f> dense_in_left;
     std::vector<cv::Vec3b> dense_colors;
+    // Motion-stereo images (empty when off) and the depth range of the pair's points, metres.
+    cv::Mat motion_gray, motion_color;
+    double min_depth_m = 0, max_depth_m = 0;
     // Keypoints with no depth of their own and their descriptors: two-view candidates.
     std::vector<int> depthless_keypoints;
     cv::Mat depthless_descriptors;
@@ -345,6 +349,9 @@ struct MapBuilder::Window {
     bool stereo = false;  // some observation is a stereo point (depth known from the rig)
   };
   std::deque<Pair> pairs;
+  // The last retired pair's motion-stereo image and pose: the partner of a segment's last pair.
+  cv::Mat retired_gray;
+  PoseParams retired_cam_from_world{};
   std::map<int64_t, Landmark> landmarks;  // ordered by id: deterministic iteration
   int64_t next_id = 0;
 
@@ -587,6 +594,23 @@ void MapBuilder::AddToWindow(const PairObservation& pair, const Eigen::Isometry3
   wp.landmark_of_keypoint.assign(keypoints, -1);
   wp.dense_in_left = pair.dense_in_left;
   wp.dense_colors = pair.dense_colors;
+  if (options_.motion_stereo.enabled) {
+    wp.motion_gray = pair.motion_gray;
+    wp.motion_color = pair.motion_color;
+    // The 2nd to 98th percentile of the pair's depths bounds the motion-stereo search.
+    std::vector<double> depths;
+    for (const cv::Vec3d& p : pair.point_in_left) depths.push_back(p[2]);
+    for (const cv::Vec3f& p : pair.dense_in_left) depths.push_back(p[2]);
+    if (!depths.empty()) {
+      const auto at = [&](double q) {
+        const auto k = static_cast<std::ptrdiff_t>(q * static_cast<double>(depths.size() - 1));
+        std::nth_element(depths.begin(), depths.begin() + k, depths.end());
+        return depths[static_cast<size_t>(k)];
+      };
+      wp.min_depth_m = at(0.02);
+      wp.max_depth_m = at(0.98);
+    }
+  }
 
   auto add_observation = [&](int kp, int64_t id) {
     Window::Landmark& l = w.landmarks.at(id);
@@ -848,6 +872,7 @@ void MapBuilder::Retire(bool all) {
       segment.points.push_back(std::move(point));
       it = w.landmarks.erase(it);
     }
+    FuseMotionStereo();
     if (options_.dense_weight > 0) {
       for (size_t i = 0; i < oldest.dense_in_left.size(); ++i) {
         const cv::Vec3f& p = oldest.dense_in_left[i];
@@ -870,9 +895,88 @@ void MapBuilder::Retire(bool all) {
       images.right_point_ids.push_back(id);
     }
     segment.pairs[oldest.slot].final = true;
+    w.retired_gray = oldest.motion_gray;
+    w.retired_cam_from_world = oldest.cam_from_world;
     w.pairs.pop_front();
   }
   segment.surface->UpdateMesh();
+}
+
+void MapBuilder::FuseMotionStereo() {
+  const MotionStereoOptions& o = options_.motion_stereo;
+  Window& w = *window_;
+  if (!o.enabled || o.weight <= 0 || w.pairs.empty()) return;
+  const Window::Pair& ref = w.pairs[0];
+  if (ref.motion_gray.empty() || !(ref.max_depth_m > ref.min_depth_m) || !(ref.min_depth_m > 0))
+    return;
+  // Partners: the next pair, and the one before (with both_neighbours, or for a segment's last
+  // pair, which has no next).
+  std::vector<std::pair<const cv::Mat*, const PoseParams*>> partners;
+  if (w.pairs.size() >= 2)
+    partners.emplace_back(&w.pairs[1].motion_gray, &w.pairs[1].cam_from_world);
+  if (!w.retired_gray.empty() && (o.both_neighbours || partners.empty()))
+    partners.emplace_back(&w.retired_gray, &w.retired_cam_from_world);
+  // The stereo dense points' mean depth per cell of the reference image: a motion-stereo point
+  // where stereo has a depth must agree with it (a wrong match of either is then not fused), and
+  // with fill_cell_px it is not fused there at all.
+  const cv::Size size = ref.motion_gray.size();
+  const double sx = static_cast<double>(size.width) / rig_.image_size().width;
+  const double sy = static_cast<double>(size.height) / rig_.image_size().height;
+  const int cell = o.fill_cell_px > 0 ? o.fill_cell_px : o.agreement_cell_px;
+  const cv::Size cells((size.width + cell - 1) / cell, (size.height + cell - 1) / cell);
+  cv::Mat depth_sum = cv::Mat::zeros(cells, CV_64FC1),
+          depth_count = cv::Mat::zeros(cells, CV_32SC1);
+  if (!ref.dense_in_left.empty()) {
+    const std::vector<cv::Point2d> px = rig_.ProjectLeft(
+        std::vector<cv::Vec3d>(ref.dense_in_left.begin(), ref.dense_in_left.end()));
+    for (size_t i = 0; i < px.size(); ++i) {
+      // Pixel centres scale as (u + 0.5) s - 0.5; +0.5 again rounds to the nearest pixel.
+      const int cx = static_cast<int>(std::floor((px[i].x + 0.5) * sx / cell));
+      const int cy = static_cast<int>(std::floor((px[i].y + 0.5) * sy / cell));
+      if (cx < 0 || cy < 0 || cx >= cells.width || cy >= cells.height) continue;
+      depth_sum.at<double>(cy, cx) += ref.dense_in_left[i][2];
+      ++depth_count.at<int>(cy, cx);
+    }
+  }
+  const Eigen::Isometry3d world_from_ref = WorldFromCamFromParams(ref.cam_from_world);
+  const StereoCalibration& c = rig_.calibration();
+  MapSegment& segment = segments_.back();
+  for (const auto& [other_gray, other_cam_from_world] : partners) {
+    const Eigen::Isometry3d other_from_ref =
+        WorldFromCamFromParams(*other_cam_from_world).inverse() * world_from_ref;
+    cv::Matx33d r;
+    cv::Vec3d t;
+    for (int i = 0; i < 3; ++i) {
+      t[i] = other_from_ref.translation()(i);
+      for (int j = 0; j < 3; ++j) r(i, j) = other_from_ref.linear()(i, j);
+    }
+    const MotionStereoPoints m =
+        ComputeMotionStereo(ref.motion_gray, ref.motion_color, *other_gray, c.K1, c.D1,
+                            rig_.image_size(), r, t, ref.min_depth_m, ref.max_depth_m, o);
+    if (m.status != MotionStereoStatus::kOk) {
+      ++motion_skipped_;
+      continue;
+    }
+    for (size_t i = 0; i < m.points_in_ref.size(); ++i) {
+      const cv::Vec3f& p = m.points_in_ref[i];
+      const int cx = static_cast<int>(std::floor((m.ref_px[i].x + 0.5) / cell));
+      const int cy = static_cast<int>(std::floor((m.ref_px[i].y + 0.5) / cell));
+      if (cx < 0 || cy < 0 || cx >= cells.width || cy >= cells.height) continue;
+      const int n = depth_count.at<int>(cy, cx);
+      if (n > 0) {
+        if (o.fill_cell_px > 0) continue;
+        const double stereo_depth_m = depth_sum.at<double>(cy, cx) / n;
+        if (o.max_stereo_disagreement > 0 &&
+            std::abs(p[2] - stereo_depth_m) > o.max_stereo_disagreement * stereo_depth_m) {
+          ++motion_disagreeing_;
+          continue;
+        }
+      }
+      segment.surface->Add(world_from_ref * Eigen::Vector3d(p[0], p[1], p[2]), m.colors[i],
+                           o.weight);
+      ++motion_points_;
+    }
+  }
 }
 
 void MapBuilder::Finish() {
@@ -900,7 +1004,9 @@ size_t MapBuilder::window_bytes() const {
     bytes += p.left_normalized.size() *
                  (2 * sizeof(double) + sizeof(Eigen::Vector2f) + sizeof(int) + sizeof(int64_t)) +
              p.right_normalized.size() * (2 * sizeof(double) + sizeof(Eigen::Vector2f)) +
-             p.dense_in_left.size() * (sizeof(cv::Vec3f) + sizeof(cv::Vec3b));
+             p.dense_in_left.size() * (sizeof(cv::Vec3f) + sizeof(cv::Vec3b)) +
+             p.motion_gray.total() * p.motion_gray.elemSize() +
+             p.motion_color.total() * p.motion_color.elemSize();
   for (const auto& [id, l] : window_->landmarks)
     bytes += sizeof(l) + l.descriptor.total() * l.descriptor.elemSize() +
              l.track.size() * sizeof(std::pair<int, int>);

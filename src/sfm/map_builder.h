@@ -6,9 +6,10 @@
 // Levenberg-Marquardt) gives its pose; the stereo baseline fixes the scale, so the track is
 // metric. Matched points join the landmarks' tracks, the others become new landmarks. A windowed
 // bundle adjustment (Ceres, robust loss, the rig fixed) then refines the last pairs' poses and
-// their landmarks. A pair leaving the window has its final pose: its dense points and the
-// landmarks nobody in the window sees any more are fused into the segment's height map and
-// dropped, so memory grows with the area mapped only.
+// their landmarks. A pair leaving the window has its final pose: its dense points, the motion-
+// stereo points of its left image against the next pair's (which also cover the strip the right
+// camera never sees) and the landmarks nobody in the window sees any more are fused into the
+// segment's height map and dropped, so memory grows with the area mapped only.
 //
 // When a pair cannot be registered (no overlap, blur), the current segment is closed and the
 // pair starts a new segment in its own frame. World frame of segment k: the left camera of its
@@ -21,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/motion_stereo.h"
 #include "geometry/stereo_rig.h"
 #include "mesh/height_map.h"
 #include "sfm/pair_observation.h"
@@ -147,6 +149,8 @@ struct MapOptions {
   BundleAdjustmentOptions bundle_adjustment;
   // Fusion of points into the height map and its mesh.
   FusionOptions fusion;
+  // Dense points from each pair's left image and the next pair's, where stereo has none.
+  MotionStereoOptions motion_stereo;
   // Fusion weight of a landmark per pair that saw it.
   double landmark_weight = 1.0;
   // Fusion weight of one dense (semi-global matching) point: a cell needs several agreeing dense
@@ -160,6 +164,7 @@ struct MapOptions {
     v("two_view", two_view);
     v("bundle_adjustment", bundle_adjustment);
     v("fusion", fusion);
+    v("motion_stereo", motion_stereo);
     v("landmark_weight", landmark_weight);
     v("dense_weight", dense_weight);
   }
@@ -245,6 +250,11 @@ class MapBuilder {
   // Bytes held by the map (height maps and finished landmarks) and by the window state.
   size_t map_bytes() const;
   size_t window_bytes() const;
+  // Motion-stereo points fused so far, and pairs of views skipped (short motion, deep relief).
+  int64_t motion_points() const { return motion_points_; }
+  // Motion-stereo points not fused because they disagree with the stereo depth at their pixel.
+  int64_t motion_disagreeing() const { return motion_disagreeing_; }
+  int motion_skipped() const { return motion_skipped_; }
 
  private:
   struct Window;
@@ -256,11 +266,16 @@ class MapBuilder {
   void AddTwoViewLandmarks(const PairObservation& pair, PairRegistration* result);
   void Adjust();
   void Retire(bool all);
+  // Fuses the motion-stereo points of the window's oldest pair against the next one.
+  void FuseMotionStereo();
 
   StereoRig rig_;
   MapOptions options_;
   std::vector<MapSegment> segments_;
   std::unique_ptr<Window> window_;  // landmarks and pairs of the current segment still in play
+  int64_t motion_points_ = 0;
+  int64_t motion_disagreeing_ = 0;
+  int motion_skipped_ = 0;
 };
 
 }  // namespace reefmesh

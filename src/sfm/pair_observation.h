@@ -22,7 +22,7 @@ struct PairObservation {
   // Every left keypoint (original pixels) and its descriptor: registration matches all of them
   // to the map, not only the triangulated ones.
   std::vector<cv::Point2f> keypoints_px;
-  std::vector<float> keypoint_response;  // detector response (strongest are kept as landmarks)
+  std::vector<float> keypoint_response;    // detector response (strongest are kept as landmarks)
   std::vector<cv::Vec3b> keypoint_colors;  // BGR of the original left image at each keypoint
   cv::Mat keypoint_descriptors;
   // Each keypoint's point in the left camera frame: the stereo point for triangulated ones, the
@@ -31,6 +31,10 @@ struct PairObservation {
   // Dense (semi-global matching) points in the left camera frame; may be empty.
   std::vector<cv::Vec3f> dense_in_left;
   std::vector<cv::Vec3b> dense_colors;
+  // The left image at the motion-stereo matching size (MotionStereoSize): enhanced grey to match
+  // against the next pair's, and the original colours; empty when motion stereo is off.
+  cv::Mat motion_gray;
+  cv::Mat motion_color;
 
   size_t size() const { return point_in_left.size(); }
 };

@@ -3,11 +3,12 @@
 // end to end (issue 7: median <= 10 mm, p90 <= 30 mm, drift <= 1 %) and shows that the windowed
 // bundle adjustment improves the same run.
 //
-// Measured (2026-12-22): median 6.9 mm, p90 19.7 mm, completeness 0.857, drift 0.37 %, ATE 3.3 mm;
-// with the adjustment off: 7.5 mm, 21.6 mm, 0.856, 1.6 %, 12.9 mm. Completeness is checked
-// against 0.80 here, not the goal's 0.90: on a 4 s dive the strips at both ends of the transect
-// that only one pair sees are a large share of the seen area (the 20 s dive of docs/map.md reaches
-// 0.926).
+// Measured (2026-12-22, before motion stereo): median 6.9 mm, p90 19.7 mm, completeness 0.857,
+// drift 0.37 %, ATE 3.3 mm; with the adjustment off: 7.5 mm, 21.6 mm, 0.856, 1.6 %, 12.9 mm.
+// With motion stereo (session 9): median 5.1 mm, p90 14.8 mm, completeness 0.887. Completeness is
+// checked against 0.80 here, not the goal's 0.90: on a 4 s dive the strips at both ends of the
+// transect that only one pair sees are a large share of the seen area (the 20 s dive of docs/map.md
+// reaches 0.926).
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -74,6 +75,22 @@ TEST_F(RunEvalCliTest, EstimatedPosesMeetTheAccuracyGoalsAndAdjustmentHelps) {
             without["accuracy"]["median_mm"].get<double>());
   EXPECT_LT(with["trajectory"]["ate_rmse_mm"].get<double>(),
             without["trajectory"]["ate_rmse_mm"].get<double>());
+}
+
+// Motion stereo (consecutive pairs' left images matched densely, map.motion_stereo) fills the
+// strip beside the track that only the left camera sees, and its longer baseline gives more
+// accurate points. Measured (2026-12-22): completeness 0.887 against 0.856 without, median
+// 5.1 against 6.9 mm, p90 14.8 against 19.6 mm.
+TEST_F(RunEvalCliTest, MotionStereoRaisesCompletenessAndAccuracy) {
+  const nlohmann::json with = RunAndEval("with_motion");
+  const nlohmann::json without =
+      RunAndEval("without_motion", " --set map.motion_stereo.enabled=false");
+  ASSERT_TRUE(with.contains("accuracy") && without.contains("accuracy"));
+  EXPECT_GE(with["completeness"]["fraction"].get<double>(),
+            without["completeness"]["fraction"].get<double>() + 0.015);
+  EXPECT_LT(with["accuracy"]["median_mm"].get<double>(),
+            0.9 * without["accuracy"]["median_mm"].get<double>());
+  EXPECT_LT(with["accuracy"]["p90_mm"].get<double>(), without["accuracy"]["p90_mm"].get<double>());
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <utility>
 
 #include "util/status.h"
 
@@ -75,6 +76,12 @@ void ExpectIdentical(const PairObservation& a, const PairObservation& b) {
   EXPECT_TRUE(SameBytes(a.keypoint_in_left, b.keypoint_in_left));  // NaNs too, bit for bit
   EXPECT_TRUE(SameBytes(a.dense_in_left, b.dense_in_left));
   EXPECT_TRUE(SameBytes(a.dense_colors, b.dense_colors));
+  for (const auto& [ia, ib] :
+       {std::pair{&a.motion_gray, &b.motion_gray}, std::pair{&a.motion_color, &b.motion_color}}) {
+    ASSERT_EQ(ia->type(), ib->type());
+    ASSERT_EQ(ia->size(), ib->size());
+    if (!ia->empty()) EXPECT_EQ(cv::norm(*ia, *ib, cv::NORM_INF), 0.0);
+  }
   const cv::Mat& da = a.keypoint_descriptors;
   const cv::Mat& db = b.keypoint_descriptors;
   ASSERT_EQ(da.type(), db.type());
@@ -111,6 +118,28 @@ TEST(PairCheckpointTest, RoundTripIsExactForEveryDescriptorKind) {
   // SIFT descriptors take a quarter of the float size on disk.
   EXPECT_LT(fs::file_size(dir / "pair0.bin"), 6 * 128 + 1000);
   EXPECT_GT(fs::file_size(dir / "pair1.bin"), 6 * 64 * 4);
+}
+
+// The motion-stereo images are stored losslessly: a resumed run matches the same pixels.
+TEST(PairCheckpointTest, MotionStereoImagesRoundTripExactly) {
+  const fs::path dir = TestDir();
+  cv::Mat descriptors(3, 128, CV_32F, cv::Scalar(1));
+  PairObservation p = Example(descriptors);
+  cv::RNG rng(11);
+  cv::Mat grey(27, 48, CV_8UC1), colour(40, 60, CV_8UC3);
+  rng.fill(grey, cv::RNG::UNIFORM, 0, 256);
+  rng.fill(colour, cv::RNG::UNIFORM, 0, 256);
+  p.motion_gray = grey;
+  p.motion_color = colour(cv::Rect(5, 6, 48, 27));  // a view, not continuous
+  const std::string path = (dir / "images.bin").string();
+  WritePairCheckpoint(path, p);
+  ExpectIdentical(p, ReadPairCheckpoint(path));
+  // Grey only (a grey recording): the colour image stays grey.
+  p.motion_color = grey;
+  WritePairCheckpoint(path, p);
+  const PairObservation q = ReadPairCheckpoint(path);
+  EXPECT_EQ(q.motion_color.type(), CV_8UC1);
+  ExpectIdentical(p, q);
 }
 
 TEST(PairCheckpointTest, EmptyPairRoundTrips) {
