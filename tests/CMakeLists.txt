@@ -6,6 +6,7 @@ function(reefmesh_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     REEFMESH_TEST_DATA_DIR="${REEFMESH_TEST_DATA_DIR}"
     REEFMESH_BINARY="$<TARGET_FILE:reefmesh>")

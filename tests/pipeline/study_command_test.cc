@@ -10,6 +10,8 @@
 #include <map>
 #include <sstream>
 
+#include "temp_root.h"
+
 namespace reefmesh {
 namespace {
 namespace fs = std::filesystem;
@@ -18,8 +20,7 @@ const std::string kData = std::string(REEFMESH_TEST_DATA_DIR) + "/";
 const std::string kMiddlebury = kData + "middlebury/";
 
 fs::path TempDir(const std::string& name) {
-  const fs::path dir =
-      fs::temp_directory_path() / ("reefmesh_study_test_" + std::to_string(::getpid())) / name;
+  const fs::path dir = testing::ProcessTempRoot("reefmesh_study_test") / name;
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;

@@ -1,8 +1,8 @@
 // Whole dives through RenderDive (pipeline/synth_command.h): determinism, the blur list, and the
 // turbid preset defeating raw-frame SIFT. Lives with the synth tests because it tests the layer's
 // output; it links the pipeline library for the parallel renderer.
-#include <unistd.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -18,6 +18,7 @@
 #include "io/dive_gt.h"
 #include "synth/camera.h"
 #include "synth_command.h"
+#include "temp_root.h"
 
 namespace reefmesh {
 namespace {
@@ -30,8 +31,7 @@ const char* const kGroundTruthFiles[] = {
 
 fs::path FreshDir(const std::string& name) {
   // ctest runs test cases as parallel processes: the pid keeps their folders apart.
-  const fs::path dir =
-      fs::temp_directory_path() / ("reefmesh_synth_" + std::to_string(getpid()) + "_" + name);
+  const fs::path dir = testing::ProcessTempRoot("reefmesh_synth") / name;
   fs::remove_all(dir);
   return dir;
 }
@@ -123,7 +123,8 @@ TEST(DiveTest, SameSeedInOneProcessGivesIdenticalGroundTruthAndFirstFrame) {
   auto frame_hashes = [](const fs::path& dir) {
     const std::string stats = ReadBytes(dir / "render_stats.json");
     const size_t begin = stats.find("\"left_frame_fnv1a\"");
-    return begin == std::string::npos ? std::string() : stats.substr(begin, stats.find(']', begin) - begin);
+    return begin == std::string::npos ? std::string()
+                                      : stats.substr(begin, stats.find(']', begin) - begin);
   };
   EXPECT_FALSE(frame_hashes(a).empty());
   EXPECT_EQ(frame_hashes(a), frame_hashes(b));
