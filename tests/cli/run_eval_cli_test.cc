@@ -16,6 +16,7 @@
 #include <string>
 
 #include "run_cli_helpers.h"
+#include "temp_root.h"
 
 namespace reefmesh {
 namespace {
@@ -25,7 +26,8 @@ using testing::RunReefmesh;
 class RunEvalCliTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new fs::path(fs::path(::testing::TempDir()) / "run_eval_cli");
+    // Per process: ctest runs this suite's cases in parallel, each rendering its own dive.
+    dir_ = new fs::path(testing::ProcessTempRoot("reefmesh_run_eval_cli") / "run_eval_cli");
     fs::remove_all(*dir_);
     fs::create_directories(*dir_);
     const testing::CommandResult synth = RunReefmesh(
