@@ -30,6 +30,30 @@ Status DenseStereoOptions::Check() const {
        CheckAtLeast("sample_stride_px", sample_stride_px, 1)});
 }
 
+cv::Mat PaddedSgbmDisparity16(const cv::Mat& left, const cv::Mat& right, int min_disparity,
+                              int num_disparities, const SgbmSettings& settings) {
+  const int b = settings.block_size;
+  // P1/P2 as OpenCV's samples suggest for one channel: smoothness penalties per block area.
+  auto sgbm = cv::StereoSGBM::create(min_disparity, num_disparities, b, 8 * b * b, 32 * b * b,
+                                     settings.max_lr_difference_px, 0, settings.uniqueness_ratio,
+                                     settings.speckle_window_px, settings.speckle_range_px,
+                                     cv::StereoSGBM::MODE_SGBM);
+  const int pad = std::max(0, min_disparity + num_disparities);
+  cv::Mat l, r, padded16;
+  cv::copyMakeBorder(left, l, 0, 0, pad, 0, cv::BORDER_REPLICATE);
+  cv::copyMakeBorder(right, r, 0, 0, pad, 0, cv::BORDER_REPLICATE);
+  sgbm->compute(l, r, padded16);
+  return padded16(cv::Rect(pad, 0, left.cols, left.rows)).clone();
+}
+
+cv::Mat BlockInsideContent(const cv::Mat& content, int block_size) {
+  cv::Mat inside;
+  const int side = block_size + 2;
+  cv::erode(content, inside, cv::Mat::ones(side, side, CV_8UC1), cv::Point(-1, -1), 1,
+            cv::BORDER_CONSTANT, cv::Scalar(0));
+  return inside;
+}
+
 DenseStereo::DenseStereo(const StereoRig& rig, const DenseStereoOptions& options)
     : options_(options), rig_(rig) {
   options_.Check().WithPrefix("dense.").ThrowIfInvalid();
@@ -65,11 +89,7 @@ DenseStereo::DenseStereo(const StereoRig& rig, const DenseStereoOptions& options
     cv::Mat content;
     cv::remap(cv::Mat(rig.image_size(), CV_8UC1, cv::Scalar(255)), content, map_x, map_y,
               cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
-    // One pixel more than the block: bilinear rectification blends the last content pixel.
-    const int side = options_.block_size + 2;
-    cv::erode(content, content, cv::Mat::ones(side, side, CV_8UC1), cv::Point(-1, -1), 1,
-              cv::BORDER_CONSTANT, cv::Scalar(0));
-    return content;
+    return BlockInsideContent(content, options_.block_size);
   };
   block_inside_left_ = block_inside(map_lx_, map_ly_);
   block_inside_right_ = block_inside(map_rx_, map_ry_);
@@ -87,20 +107,10 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
   cv::Mat l, r;
   cv::remap(left_gray, l, map_lx_, map_ly_, cv::INTER_LINEAR);
   cv::remap(right_gray, r, map_rx_, map_ry_, cv::INTER_LINEAR);
-  const int b = options_.block_size;
-  // P1/P2 as OpenCV's samples suggest for one channel: smoothness penalties per block area.
-  auto sgbm = cv::StereoSGBM::create(min_disparity_, num_disparities_, b, 8 * b * b, 32 * b * b,
-                                     options_.max_lr_difference_px, 0, options_.uniqueness_ratio,
-                                     options_.speckle_window_px, options_.speckle_range_px,
-                                     cv::StereoSGBM::MODE_SGBM);
-  // SGBM leaves the leftmost min + num disparities columns unmatched; padding both images on the
-  // left lets it match every pixel whose partner is inside the right image.
-  const int pad = min_disparity_ + num_disparities_;
-  cv::copyMakeBorder(l, l, 0, 0, pad, 0, cv::BORDER_REPLICATE);
-  cv::copyMakeBorder(r, r, 0, 0, pad, 0, cv::BORDER_REPLICATE);
-  cv::Mat padded16;
-  sgbm->compute(l, r, padded16);
-  cv::Mat disparity16 = padded16(cv::Rect(pad, 0, size_.width, size_.height)).clone();
+  cv::Mat disparity16 = PaddedSgbmDisparity16(
+      l, r, min_disparity_, num_disparities_,
+      {options_.block_size, options_.uniqueness_ratio, options_.speckle_window_px,
+       options_.speckle_range_px, options_.max_lr_difference_px});
   // Drop matches whose block, in either image, reaches off the image content, and the left edge
   // strip that the right camera cannot see (where the true partner would lie left of the right
   // image, SGBM still finds some partner, at too small a disparity).
@@ -121,8 +131,9 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
       }
     }
     if (valid.empty()) continue;
-    const size_t k = std::min(valid.size() - 1, static_cast<size_t>(options_.edge_disparity_percentile / 100.0 *
-                                                                     static_cast<double>(valid.size())));
+    const size_t k =
+        std::min(valid.size() - 1, static_cast<size_t>(options_.edge_disparity_percentile / 100.0 *
+                                                       static_cast<double>(valid.size())));
     std::nth_element(valid.begin(), valid.begin() + static_cast<std::ptrdiff_t>(k), valid.end());
     const int edge = static_cast<int>(std::ceil(valid[k] / 16.0)) + options_.block_size / 2;
     for (int u = 0; u < std::min(edge, disparity16.cols); ++u) row[u] = invalid;

@@ -63,6 +63,25 @@ struct DensePoints {
   cv::Mat disparity16;                    // SGBM disparity x 16 at the matching resolution
 };
 
+// The semi-global matching settings stereo and motion stereo share.
+struct SgbmSettings {
+  int block_size = 5;            // matching block side, pixels (odd)
+  int uniqueness_ratio = 10;     // percent margin of the best cost over the second best
+  int speckle_window_px = 100;   // smaller connected disparity regions are dropped...
+  int speckle_range_px = 2;      // ...where neighbours differ by at most this much
+  int max_lr_difference_px = 1;  // left-right consistency, pixels
+};
+
+// Disparity x 16 of 8-bit grey `left` against `right` (same size) searched over [min_disparity,
+// min_disparity + num_disparities). SGBM leaves the first min + num columns unmatched; both
+// images are padded on the left so that every pixel whose partner lies inside `right` is matched.
+cv::Mat PaddedSgbmDisparity16(const cv::Mat& left, const cv::Mat& right, int min_disparity,
+                              int num_disparities, const SgbmSettings& settings);
+
+// Pixels of `content` (255 on image content, 0 off it) whose whole matching block, one pixel
+// more as bilinear resampling blends the last content pixel, lies on content.
+cv::Mat BlockInsideContent(const cv::Mat& content, int block_size);
+
 class DenseStereo {
  public:
   // Throws InputError for options failing Check().

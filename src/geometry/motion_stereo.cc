@@ -6,6 +6,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geometry/dense_stereo.h"
 #include "geometry/stereo_rig.h"
 #include "util/check.h"
 
@@ -174,27 +175,16 @@ MotionStereoPoints ComputeMotionStereo(const cv::Mat& ref_gray, const cv::Mat& r
   };
   // Pixels whose whole matching block lies on image content (SGBM is biased where it does not).
   const auto block_inside = [&](const cv::Mat& mx, const cv::Mat& my) {
-    cv::Mat content = rectify(cv::Mat(size, CV_8UC1, cv::Scalar(255)), mx, my);
-    const int side = options.block_size + 2;  // bilinear remap blends the last content pixel
-    cv::erode(content, content, cv::Mat::ones(side, side, CV_8UC1), cv::Point(-1, -1), 1,
-              cv::BORDER_CONSTANT, cv::Scalar(0));
-    return content;
+    return BlockInsideContent(rectify(cv::Mat(size, CV_8UC1, cv::Scalar(255)), mx, my),
+                              options.block_size);
   };
   cv::Mat l = rectify(ref_gray, map1x, map1y), r = rectify(other_gray, map2x, map2y);
   const cv::Mat inside_l = block_inside(map1x, map1y), inside_r = block_inside(map2x, map2y);
   const cv::Size turned = l.size();
-  const int b = options.block_size;
-  auto sgbm = cv::StereoSGBM::create(min_disparity, num_disparities, b, 8 * b * b, 32 * b * b,
-                                     options.max_lr_difference_px, 0, options.uniqueness_ratio,
-                                     options.speckle_window_px, options.speckle_range_px,
-                                     cv::StereoSGBM::MODE_SGBM);
-  // SGBM leaves the first min + num disparities columns unmatched: pad them (as DenseStereo).
-  const int pad = std::max(0, min_disparity + num_disparities);
-  cv::copyMakeBorder(l, l, 0, 0, pad, 0, cv::BORDER_REPLICATE);
-  cv::copyMakeBorder(r, r, 0, 0, pad, 0, cv::BORDER_REPLICATE);
-  cv::Mat padded16;
-  sgbm->compute(l, r, padded16);
-  const cv::Mat disparity16 = padded16(cv::Rect(pad, 0, turned.width, turned.height));
+  const cv::Mat disparity16 = PaddedSgbmDisparity16(
+      l, r, min_disparity, num_disparities,
+      {options.block_size, options.uniqueness_ratio, options.speckle_window_px,
+       options.speckle_range_px, options.max_lr_difference_px});
   // Reference pixels whose true partner lies before the other image's content in their row (the
   // part of the reference view the other view does not overlap) still get some partner from
   // SGBM, at too small a disparity, i.e. too deep: per row, pixels closer to where the other
