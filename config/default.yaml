@@ -8,6 +8,27 @@
 enhance:
   # Enhancement method: none, he (global histogram equalisation), stretch, clahe.
   method: clahe
+  # Marine-snow suppression, applied first (to the lightness of colour images) when on: small
+  # bright blobs are masked and filled from their surroundings.
+  snow:
+    # off, on, or auto (only pairs with few valid points, see auto_max_point_fraction).
+    mode: auto
+    # auto: a pair whose valid points are fewer than this fraction of its left keypoints is
+    # reconstructed again with snow suppressed, and the result with more valid points is kept.
+    auto_max_point_fraction: 0.05
+    # Largest blob radius treated as snow (the top-hat's disc), pixels (>= 1).
+    radius_px: 6
+    # Smallest brightness of a blob above its surroundings, fraction of the full range (> 0).
+    min_contrast: 0.06
+    # Extra Gaussian smoothing of the image the mask is found on (after denoise_sigma_px), pixels;
+    # 1.5 on top of the denoising dropped faint snow and lost tracking 10 times on the turbid dive.
+    blur_sigma_px: 0
+    # The mask is grown by this many pixels to cover each blob's halo (>= 0).
+    dilate_px: 2
+    # The whole image is also smoothed by a Gaussian of this sigma, pixels (0: not): in dim, snowy
+    # water sensor noise swamps the fine texture (the turbid dive lost tracking 11 times without
+    # it, 3 times with it; docs/map.md).
+    denoise_sigma_px: 1.5
   # CLAHE parameters (used when method is clahe).
   clahe:
     # Target distribution of each tile's histogram (MATLAB 'Distribution').
@@ -387,6 +408,10 @@ dense:
   block_size: 5
   # SGBM uniqueness margin, percent: the best cost must beat the second best by this much.
   uniqueness_ratio: 10
+  # Block side and uniqueness margin for pairs reconstructed with marine snow suppressed
+  # (enhance.snow): dim, noisy water needs larger blocks and a stricter margin.
+  snow_block_size: 11
+  snow_uniqueness_ratio: 25
   # Speckle filter: connected disparity regions smaller than this many pixels are dropped...
   speckle_window_px: 100
   # ...where neighbours differ by at most this many disparity pixels.
@@ -398,6 +423,12 @@ dense:
   # Left pixels closer to the left edge than this percentile of their row's disparities are
   # dropped: the right camera does not see them, and SGBM gives them a false, too-far match.
   edge_disparity_percentile: 90
+  # Search only the depths of the pair's own stereo points (their 2nd to 98th percentile, widened
+  # by this fraction either way) when it has at least points_bound_min_points of them; < 0 (the
+  # default) keeps min_depth_m..max_depth_m. Measured and not adopted: on the clear dives it
+  # raised completeness 0.909 -> 0.913 but the median error 4.68 -> 5.00 mm (docs/map.md).
+  points_depth_margin: -1
+  points_bound_min_points: 20
 
 # The growing map: registration, bundle adjustment, fusion.
 map:
@@ -409,8 +440,12 @@ map:
     ratio: 0.8
     # A pair with fewer valid points is not added to the map.
     min_points: 10
-    # Fewer PnP inliers than this: tracking is lost and a new segment starts.
+    # Fewer PnP inliers than this: the pair cannot be registered.
     min_inliers: 20
+    # Up to this many consecutive pairs that cannot be registered are skipped (left out of the
+    # map) while the next pair tries the same map; one more and tracking is lost: that pair starts
+    # a new segment. A blurred instant or a burst of snow then costs a pair, not a segment.
+    max_skipped_pairs: 2
     # RANSAC inlier threshold, original left pixels.
     ransac_threshold_px: 2
     # RANSAC iteration limit (seeded, so runs repeat exactly).
@@ -510,6 +545,9 @@ map:
     speckle_range_px: 2
     # Largest left-right disparity disagreement, pixels at the matching resolution.
     max_lr_difference_px: 1
+    # OpenCV's 3-path SGBM (MODE_SGBM_3WAY), which runs on OpenCV's threads, instead of 5 paths:
+    # the map stage is serial, so this shortens it on a multi-core machine.
+    three_way: false
     # Keep one point per this many pixels in each direction of the matching resolution.
     sample_stride_px: 2
     # Reference pixels nearer the start of the other view's content in their rectified row than

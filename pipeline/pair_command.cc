@@ -1,11 +1,11 @@
 #include "pair_command.h"
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
-
 #include <opencv2/imgproc.hpp>
-#include <spdlog/spdlog.h>
 
 #include "io/image_io.h"
 #include "io/ply.h"
@@ -36,6 +36,7 @@ nlohmann::json PairStatsJson(const PairResult& r) {
   nlohmann::json j;
   j["status"] = EnumToString(r.status);
   j["keypoints"] = {{"left", r.left.keypoints.size()}, {"right", r.right.keypoints.size()}};
+  j["snow"] = {{"removed", r.snow_removed}, {"retried", r.snow_retried}};
   nlohmann::json stages = nlohmann::json::array();
   stages.push_back({{"name", "nearest"}, {"remaining", r.matching.counts.nearest}});
   stages.push_back({{"name", "ratio_test"}, {"remaining", r.matching.counts.after_ratio}});
@@ -71,9 +72,9 @@ nlohmann::json PairStatsJson(const PairResult& r) {
                {"dropped_relative_edge", r.mesh.dropped_relative_edge},
                {"dropped_steep", r.mesh.dropped_steep}};
   const PairTimings& t = r.timings;
-  j["time_ms"] = {{"enhance", t.enhance_ms},   {"detect", t.detect_ms},
-                  {"match", t.match_ms},       {"filter", t.filter_ms},
-                  {"triangulate", t.triangulate_ms}, {"mesh", t.mesh_ms}};
+  j["time_ms"] = {
+      {"enhance", t.enhance_ms}, {"detect", t.detect_ms},           {"match", t.match_ms},
+      {"filter", t.filter_ms},   {"triangulate", t.triangulate_ms}, {"mesh", t.mesh_ms}};
   return j;
 }
 
@@ -87,7 +88,8 @@ cv::Mat DrawPairMatches(const cv::Mat& left, const cv::Mat& right, const PairRes
     for (int k : r.filters.kept_indices()) kept[r.filtered_match[k]] = true;
   } else {
     for (size_t i = 0; i < r.triangulated_match.size(); ++i) {
-      if (r.triangulation.points[i].status == PointStatus::kValid) kept[r.triangulated_match[i]] = true;
+      if (r.triangulation.points[i].status == PointStatus::kValid)
+        kept[r.triangulated_match[i]] = true;
     }
   }
   const cv::Point2f offset(static_cast<float>(l.cols), 0.f);
@@ -112,7 +114,8 @@ void WritePairGeometry(const std::string& out_dir, const PairResult& r) {
     if (p.status != PointStatus::kValid) continue;
     vertex_of[i] = static_cast<int>(vertices.size());
     const cv::Vec3b c = r.colors[i];
-    vertices.push_back({static_cast<float>(p.point_in_left[0]), static_cast<float>(p.point_in_left[1]),
+    vertices.push_back({static_cast<float>(p.point_in_left[0]),
+                        static_cast<float>(p.point_in_left[1]),
                         static_cast<float>(p.point_in_left[2]), c[2], c[1], c[0],
                         static_cast<float>(p.reprojection_error_px)});
   }
@@ -140,20 +143,23 @@ PairStatus RunPairCommand(const PairCommandArgs& args, const Config& config) {
   const double read_ms = ms_since(t_start);
   std::error_code ec;
   fs::create_directories(args.out_dir, ec);
-  if (ec) throw ProcessingError("cannot create output folder " + args.out_dir + ": " + ec.message());
+  if (ec)
+    throw ProcessingError("cannot create output folder " + args.out_dir + ": " + ec.message());
 
   const PairResult result =
       ReconstructPair(left, right, calibrated ? &calibration : nullptr, config.pair);
 
   nlohmann::json stats = PairStatsJson(result);
   stats["software"] = {{"name", "reefmesh"}, {"version", kVersion}};
-  stats["inputs"] = {{"left", args.left_path}, {"right", args.right_path}, {"calib", args.calib_path}};
+  stats["inputs"] = {
+      {"left", args.left_path}, {"right", args.right_path}, {"calib", args.calib_path}};
   stats["image_size"] = {left.cols, left.rows};
   stats["options"] = ConfigToJson(config);
 
   const Clock::time_point t_write = Clock::now();
   if (calibrated && result.num_valid_points() > 0) WritePairGeometry(args.out_dir, result);
-  WriteImage((fs::path(args.out_dir) / "matches.png").string(), DrawPairMatches(left, right, result));
+  WriteImage((fs::path(args.out_dir) / "matches.png").string(),
+             DrawPairMatches(left, right, result));
   // From reading the images to the last output before stats.json (process start-up excluded).
   stats["time_ms"]["read"] = read_ms;
   stats["time_ms"]["write"] = ms_since(t_write);
@@ -162,15 +168,15 @@ PairStatus RunPairCommand(const PairCommandArgs& args, const Config& config) {
 
   const auto& m = stats["matches"];
   spdlog::info("keypoints {} / {}, matches {}, after the paper's rule {}, after filters {}",
-               result.left.keypoints.size(), result.right.keypoints.size(),
-               m["matched"].get<int>(), m["after_outlier_rule"].get<int>(),
-               m["after_filters"].get<int>());
+               result.left.keypoints.size(), result.right.keypoints.size(), m["matched"].get<int>(),
+               m["after_outlier_rule"].get<int>(), m["after_filters"].get<int>());
   if (!calibrated) {
-    spdlog::warn("no --calib given: wrote matches.png and stats.json only; metric points and a "
-                 "mesh need a stereo calibration");
+    spdlog::warn(
+        "no --calib given: wrote matches.png and stats.json only; metric points and a "
+        "mesh need a stereo calibration");
   } else if (result.num_valid_points() > 0) {
-    spdlog::info("valid points {}, mesh faces {}; wrote {}/points.ply, mesh.ply", result.num_valid_points(),
-                 result.mesh.faces.size(), args.out_dir);
+    spdlog::info("valid points {}, mesh faces {}; wrote {}/points.ply, mesh.ply",
+                 result.num_valid_points(), result.mesh.faces.size(), args.out_dir);
   }
   return result.status;
 }

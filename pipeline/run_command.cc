@@ -140,8 +140,13 @@ std::string CheckpointPath(const std::string& out_dir, int64_t index) {
   return PairDir(out_dir, index) + "/map_input.bin";
 }
 
+// Dense matchers: one for clear pairs, one for pairs reconstructed with snow suppressed.
+struct DenseMatchers {
+  std::unique_ptr<DenseStereo> clear, snow;
+};
+
 PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib,
-                        const PairRectifier& rectifier, const DenseStereo* dense,
+                        const PairRectifier& rectifier, const DenseMatchers& matchers,
                         const Config& config, const std::string& out_dir) {
   PairOutcome o;
   o.pair_index = item.pair_index;
@@ -167,6 +172,7 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib,
   o.row["after_outlier_rule"] = r.outlier_rule.kept.size();
   o.row["after_filters"] = r.filters.num_kept();
   o.row["mesh_faces"] = r.mesh.faces.size();
+  o.row["snow_removed"] = r.snow_removed;
   for (size_t i = 0; i < r.triangulation.points.size(); ++i) {
     const TriangulatedPoint& p = r.triangulation.points[i];
     if (p.status != PointStatus::kValid) continue;
@@ -177,11 +183,17 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib,
                         static_cast<float>(p.reprojection_error_px)});
   }
   o.observation = ObservationFor(item, r);
+  const DenseStereo* dense = r.snow_removed ? matchers.snow.get() : matchers.clear.get();
   if (dense && r.status == PairStatus::kOk) {
     const auto start = std::chrono::steady_clock::now();
-    const cv::Mat left_enhanced = Enhance(ToGray8(item.left), config.pair.enhance);
-    const DensePoints d =
-        dense->Compute(left_enhanced, Enhance(ToGray8(item.right), config.pair.enhance), item.left);
+    // Dense and motion stereo match the images the pair's points came from (snow or not).
+    EnhanceOptions enhance = config.pair.enhance;
+    enhance.snow.mode = r.snow_removed ? SnowMode::kOn : SnowMode::kOff;
+    const cv::Mat left_enhanced = Enhance(ToGray8(item.left), enhance);
+    std::vector<double> point_depths_m;
+    for (const PlyVertex& p : o.points) point_depths_m.push_back(p.z);
+    const DensePoints d = dense->Compute(left_enhanced, Enhance(ToGray8(item.right), enhance),
+                                         item.left, std::move(point_depths_m));
     if (config.map.motion_stereo.enabled) {
       // Small copies of the left image for the map's motion stereo against the next pair.
       const cv::Size size = MotionStereoSize(item.left.size(), config.map.motion_stereo);
@@ -192,8 +204,7 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib,
     o.observation.dense_colors = d.colors;
     // Depth for every keypoint, so that registration can use all of them, not only the few that
     // survive stereo matching; the stereo points keep their own triangulation.
-    o.observation.keypoint_in_left =
-        dense->PointsAtLeftPixels(d.disparity16, o.observation.keypoints_px);
+    o.observation.keypoint_in_left = dense->PointsAtLeftPixels(d, o.observation.keypoints_px);
     for (size_t i = 0; i < o.observation.size(); ++i) {
       o.observation.keypoint_in_left[o.observation.point_keypoint[i]] =
           cv::Vec3f(o.observation.point_in_left[i]);
@@ -321,11 +332,18 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
 
   const StereoRig rig(calib, config.pair.rectification);
   const PairRectifier rectifier(rig);  // the sub-pixel stage's maps, shared by every pair
-  std::unique_ptr<DenseStereo> dense;
-  if (config.dense.enabled) dense = std::make_unique<DenseStereo>(rig, config.dense);
+  DenseMatchers dense;
+  if (config.dense.enabled) {
+    dense.clear = std::make_unique<DenseStereo>(rig, config.dense);
+    DenseStereoOptions snow = config.dense;
+    snow.block_size = config.dense.snow_block_size;
+    snow.uniqueness_ratio = config.dense.snow_uniqueness_ratio;
+    dense.snow = std::make_unique<DenseStereo>(rig, snow);
+  }
   MapBuilder map(rig, config.map);
   double map_register_ms = 0, map_bundle_ms = 0, map_fusion_ms = 0, dense_ms = 0;
   std::map<std::string, int64_t> registration_counts;
+  int64_t snow_removed_pairs = 0;  // pairs reconstructed with marine snow suppressed
   const double duration_s = source.left_info().duration_s;
   const double span_start_s = std::max(0.0, covered.start_s);
   ProgressReporter progress(args.segment ? source.span_duration_s() : duration_s,
@@ -356,7 +374,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
     tbb::flow::limiter_node<StereoPairItem> limiter(g, config.run.max_pairs_in_flight);
     tbb::flow::function_node<StereoPairItem, PairOutcome> reconstruct(
         g, tbb::flow::unlimited, [&](StereoPairItem item) {
-          return Reconstruct(std::move(item), calib, rectifier, dense.get(), config, args.out_dir);
+          return Reconstruct(std::move(item), calib, rectifier, dense, config, args.out_dir);
         });
     tbb::flow::sequencer_node<PairOutcome> sequencer(
         g, [](const PairOutcome& o) { return static_cast<size_t>(o.pair_index); });
@@ -402,6 +420,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
           map_bundle_ms += o.registration.bundle_ms;
           map_fusion_ms += o.registration.fusion_ms;
           ++registration_counts[o.row["registration"].get<std::string>()];
+          if (o.row.value("snow_removed", false)) ++snow_removed_pairs;
           if (config.run.snapshot_every_pairs > 0 &&
               rows.size() % config.run.snapshot_every_pairs == 0 && map.num_segments() > 0) {
             WriteMapSnapshot(args.out_dir, map.segment(0));
@@ -480,6 +499,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   run["counts"] = {{"pairs", rows.size()},
                    {"resumed_pairs", resumed},
                    {"points", total_points},
+                   {"snow_removed", snow_removed_pairs},
                    {"by_status", status_counts}};
   run["time_ms"] = {{"enhance", total_time.enhance_ms},
                     {"detect", total_time.detect_ms},

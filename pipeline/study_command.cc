@@ -337,8 +337,11 @@ void LoadPair(const StudyPair& p, const PairOptions& options, std::mutex& dive_m
     out.right = ReadImage(p.right, "right image");
     if (!p.calib.empty()) out.calibration = ReadStereoCalibration(p.calib);
     CheckPairImages(out.left, out.right, out.calibration ? &*out.calibration : nullptr);
-    out.left_gray = ToGray8(out.left);
-    out.right_gray = ToGray8(out.right);
+    // Snow removed here, once, when on (the study compares fixed settings, so auto is off
+    // here): the enhancements and the sub-pixel stage all read these.
+    const bool snow = options.enhance.snow.mode == SnowMode::kOn;
+    out.left_gray = RemoveSnowIf(snow, ToGray8(out.left), options.enhance.snow);
+    out.right_gray = RemoveSnowIf(snow, ToGray8(out.right), options.enhance.snow);
     if (out.calibration)
       out.rig = std::make_unique<StereoRig>(*out.calibration, options.rectification);
     if (p.gt_kind == GroundTruthKind::kDisparity) {
@@ -448,6 +451,7 @@ std::vector<StudyRow> RunStudyCommand(const StudyCommandArgs& args, const Config
   for (const std::string& e : enhancements) {
     enhance_options.push_back(EnhancementOptions(e, config.pair.enhance));
     enhance_options.back().Check().ThrowIfInvalid();
+    enhance_options.back().snow.mode = SnowMode::kOff;  // LoadPair removed it from the grey images
   }
   std::error_code ec;
   fs::create_directories(args.out_dir, ec);

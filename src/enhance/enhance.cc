@@ -1,10 +1,9 @@
 #include "enhance/enhance.h"
 
 #include <cmath>
-#include <vector>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <vector>
 
 #include "util/check.h"
 
@@ -65,12 +64,14 @@ cv::Mat ApplyLevelMap(const cv::Mat& gray, const std::vector<double>& map01) {
               static_cast<uint16_t>(65535.0 * map01[gray.at<uint16_t>(y, x)] + 0.5);
           break;
         case CV_32F: {
-          const int v = static_cast<int>(std::clamp(gray.at<float>(y, x), 0.0f, 1.0f) * (levels - 1) + 0.5f);
+          const int v =
+              static_cast<int>(std::clamp(gray.at<float>(y, x), 0.0f, 1.0f) * (levels - 1) + 0.5f);
           out.at<float>(y, x) = static_cast<float>(map01[v]);
           break;
         }
         default: {
-          const int v = static_cast<int>(std::clamp(gray.at<double>(y, x), 0.0, 1.0) * (levels - 1) + 0.5);
+          const int v =
+              static_cast<int>(std::clamp(gray.at<double>(y, x), 0.0, 1.0) * (levels - 1) + 0.5);
           out.at<double>(y, x) = map01[v];
         }
       }
@@ -79,7 +80,8 @@ cv::Mat ApplyLevelMap(const cv::Mat& gray, const std::vector<double>& map01) {
   return out;
 }
 
-cv::Mat EnhanceChannel(const cv::Mat& gray, const EnhanceOptions& options) {
+cv::Mat EnhanceChannel(const cv::Mat& input, const EnhanceOptions& options) {
+  const cv::Mat gray = RemoveSnowIf(options.snow.mode == SnowMode::kOn, input, options.snow);
   switch (options.method) {
     case EnhanceMethod::kNone:
       return gray.clone();
@@ -100,10 +102,71 @@ Status StretchOptions::Check() const {
                      CheckRange("high_percent", high_percent, 0.0, 50.0)});
 }
 
+Status SnowOptions::Check() const {
+  return FirstError({CheckRange("auto_max_point_fraction", auto_max_point_fraction, 0.0, 1.0),
+                     CheckAtLeast("radius_px", radius_px, 1),
+                     CheckPositive("min_contrast", min_contrast),
+                     CheckAtLeast("blur_sigma_px", blur_sigma_px, 0.0),
+                     CheckAtLeast("denoise_sigma_px", denoise_sigma_px, 0.0),
+                     CheckAtLeast("dilate_px", dilate_px, 0)});
+}
+
 Status EnhanceOptions::Check() const {
+  const Status s = snow.Check();
+  if (!s.ok()) return s.WithPrefix("snow.");
   const Status c = clahe.Check();
   if (!c.ok()) return c.WithPrefix("clahe.");
   return stretch.Check().WithPrefix("stretch.");
+}
+
+cv::Mat RemoveSnow(const cv::Mat& gray, const SnowOptions& options) {
+  options.Check().ThrowIfInvalid();
+  if (gray.channels() != 1) throw InputError("snow removal needs a single-channel image");
+  cv::Mat f;
+  gray.convertTo(f, CV_32F, 1.0 / TypeMax(gray.depth()));
+  if (options.denoise_sigma_px > 0) {
+    cv::GaussianBlur(f, f, cv::Size(), options.denoise_sigma_px);
+  }
+  cv::Mat smooth;  // its own buffer: f keeps its own sharpness outside the snow
+  if (options.blur_sigma_px > 0) {
+    cv::GaussianBlur(f, smooth, cv::Size(), options.blur_sigma_px);
+  } else {
+    smooth = f.clone();
+  }
+  const int r = options.radius_px;
+  // Snow is a small bright blob: brighter than the opening by a disc of radius r (a white
+  // top-hat) and also than the median around it, so that floor between dark texture dots
+  // closer than 2r, which the opening alone reads as a bright ridge, stays.
+  cv::Mat tophat, mask, smooth8, median8, median;
+  cv::morphologyEx(smooth, tophat, cv::MORPH_TOPHAT,
+                   cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1)));
+  smooth.convertTo(smooth8, CV_8U, 255.0);
+  cv::medianBlur(smooth8, median8, 4 * r + 1);
+  median8.convertTo(median, CV_32F, 1.0 / 255.0);
+  cv::Mat above_median = smooth - median;
+  cv::compare(cv::min(tophat, above_median), options.min_contrast, mask, cv::CMP_GT);
+  if (options.dilate_px > 0) {
+    const int d = options.dilate_px;
+    cv::dilate(mask, mask,
+               cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * d + 1, 2 * d + 1)));
+  }
+  if (cv::countNonZero(mask) == 0 && options.denoise_sigma_px <= 0) return gray.clone();
+  // Normalised convolution: the Gaussian-weighted mean of the unmasked pixels around each
+  // masked one (a smooth fill; cv::inpaint gave the same points at ten times the cost).
+  cv::Mat keep, num, den;
+  cv::compare(mask, 0, keep, cv::CMP_EQ);
+  keep.convertTo(keep, CV_32F, 1.0 / 255.0);
+  cv::GaussianBlur(f.mul(keep), num, cv::Size(), r);
+  cv::GaussianBlur(keep, den, cv::Size(), r);
+  cv::Mat fill = num / cv::max(den, 1e-3);
+  fill.copyTo(f, mask);
+  cv::Mat out;
+  f.convertTo(out, gray.type(), TypeMax(gray.depth()));
+  return out;
+}
+
+cv::Mat RemoveSnowIf(bool remove, const cv::Mat& gray, const SnowOptions& options) {
+  return remove ? RemoveSnow(gray, options) : gray;
 }
 
 cv::Mat EqualizeHistogram(const cv::Mat& gray) {
@@ -122,8 +185,9 @@ cv::Mat EqualizeHistogram(const cv::Mat& gray) {
   int64_t cdf = 0;
   for (int v = 0; v < levels; ++v) {
     cdf += h[v];
-    map[v] = total > cdf_min ? static_cast<double>(cdf - cdf_min) / static_cast<double>(total - cdf_min)
-                             : 0.0;
+    map[v] = total > cdf_min
+                 ? static_cast<double>(cdf - cdf_min) / static_cast<double>(total - cdf_min)
+                 : 0.0;
   }
   return ApplyLevelMap(gray, map);
 }
@@ -167,7 +231,9 @@ cv::Mat Enhance(const cv::Mat& image, const EnhanceOptions& options) {
     throw InputError("enhancement needs a grey or a 3-channel colour image, got " +
                      std::to_string(image.channels()) + " channels");
   }
-  if (options.method == EnhanceMethod::kNone) return image.clone();
+  if (options.method == EnhanceMethod::kNone && options.snow.mode != SnowMode::kOn) {
+    return image.clone();
+  }
   // Lightness only, as MATLAB's documentation does: L*a*b*, L / 100 in [0, 1], chroma kept.
   const double vmax = TypeMax(image.depth());
   cv::Mat bgr32, lab;

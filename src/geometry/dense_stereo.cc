@@ -23,21 +23,28 @@ Status DenseStereoOptions::Check() const {
            : Status::Invalid("max_depth_m = " + FormatValue(max_depth_m) +
                              ": must exceed min_depth_m = " + FormatValue(min_depth_m)),
        CheckRange("block_size", block_size, 1, 31), block,
+       CheckRange("snow_block_size", snow_block_size, 1, 31),
+       snow_block_size % 2 == 1
+           ? Status::Ok()
+           : Status::Invalid("snow_block_size = " + std::to_string(snow_block_size) +
+                             ": must be odd"),
+       CheckRange("snow_uniqueness_ratio", snow_uniqueness_ratio, 0, 100),
        CheckRange("uniqueness_ratio", uniqueness_ratio, 0, 100),
        CheckAtLeast("speckle_window_px", speckle_window_px, 0),
        CheckAtLeast("speckle_range_px", speckle_range_px, 0),
        CheckAtLeast("max_lr_difference_px", max_lr_difference_px, -1),
-       CheckAtLeast("sample_stride_px", sample_stride_px, 1)});
+       CheckAtLeast("sample_stride_px", sample_stride_px, 1),
+       CheckAtLeast("points_bound_min_points", points_bound_min_points, 1)});
 }
 
 cv::Mat PaddedSgbmDisparity16(const cv::Mat& left, const cv::Mat& right, int min_disparity,
                               int num_disparities, const SgbmSettings& settings) {
   const int b = settings.block_size;
   // P1/P2 as OpenCV's samples suggest for one channel: smoothness penalties per block area.
-  auto sgbm = cv::StereoSGBM::create(min_disparity, num_disparities, b, 8 * b * b, 32 * b * b,
-                                     settings.max_lr_difference_px, 0, settings.uniqueness_ratio,
-                                     settings.speckle_window_px, settings.speckle_range_px,
-                                     cv::StereoSGBM::MODE_SGBM);
+  auto sgbm = cv::StereoSGBM::create(
+      min_disparity, num_disparities, b, 8 * b * b, 32 * b * b, settings.max_lr_difference_px, 0,
+      settings.uniqueness_ratio, settings.speckle_window_px, settings.speckle_range_px,
+      settings.three_way ? cv::StereoSGBM::MODE_SGBM_3WAY : cv::StereoSGBM::MODE_SGBM);
   const int pad = std::max(0, min_disparity + num_disparities);
   cv::Mat l, r, padded16;
   cv::copyMakeBorder(left, l, 0, 0, pad, 0, cv::BORDER_REPLICATE);
@@ -99,22 +106,45 @@ DenseStereo::DenseStereo(const StereoRig& rig, const DenseStereoOptions& options
 }
 
 DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_gray,
-                                 const cv::Mat& left_color) const {
+                                 const cv::Mat& left_color,
+                                 std::vector<double> point_depths_m) const {
   if (left_gray.size() != rig_.image_size() || right_gray.size() != rig_.image_size() ||
       left_gray.type() != CV_8UC1 || right_gray.type() != CV_8UC1) {
     throw InputError("dense stereo needs 8-bit grey images of the calibration's size");
+  }
+  int min_disparity = min_disparity_, num_disparities = num_disparities_;
+  if (options_.points_depth_margin >= 0 &&
+      static_cast<int>(point_depths_m.size()) >= options_.points_bound_min_points) {
+    const auto at = [&](double q) {
+      const auto k =
+          static_cast<std::ptrdiff_t>(q * static_cast<double>(point_depths_m.size() - 1));
+      std::nth_element(point_depths_m.begin(), point_depths_m.begin() + k, point_depths_m.end());
+      return point_depths_m[static_cast<size_t>(k)];
+    };
+    const double m = options_.points_depth_margin;
+    const double near_m = std::max(options_.min_depth_m, at(0.02) / (1 + m));
+    const double far_m = std::min(options_.max_depth_m, at(0.98) * (1 + m));
+    if (far_m > near_m) {
+      // Within the fixed range, so the padding and the content masks still hold.
+      min_disparity =
+          std::max(min_disparity_, static_cast<int>(std::floor(focal_px_ * baseline_m_ / far_m)));
+      const double d_max = focal_px_ * baseline_m_ / near_m;
+      num_disparities = std::clamp(static_cast<int>(std::ceil((d_max - min_disparity) / 16.0)) * 16,
+                                   16, min_disparity_ + num_disparities_ - min_disparity);
+      num_disparities = std::max(16, num_disparities / 16 * 16);
+    }
   }
   cv::Mat l, r;
   cv::remap(left_gray, l, map_lx_, map_ly_, cv::INTER_LINEAR);
   cv::remap(right_gray, r, map_rx_, map_ry_, cv::INTER_LINEAR);
   cv::Mat disparity16 = PaddedSgbmDisparity16(
-      l, r, min_disparity_, num_disparities_,
+      l, r, min_disparity, num_disparities,
       {options_.block_size, options_.uniqueness_ratio, options_.speckle_window_px,
        options_.speckle_range_px, options_.max_lr_difference_px});
   // Drop matches whose block, in either image, reaches off the image content, and the left edge
   // strip that the right camera cannot see (where the true partner would lie left of the right
   // image, SGBM still finds some partner, at too small a disparity).
-  const int16_t invalid = static_cast<int16_t>((min_disparity_ - 1) * 16);
+  const int16_t invalid = static_cast<int16_t>((min_disparity - 1) * 16);
   std::vector<int16_t> valid;
   for (int v = 0; v < disparity16.rows; ++v) {
     int16_t* row = disparity16.ptr<int16_t>(v);
@@ -122,7 +152,7 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
     const uchar* inside_right = block_inside_right_.ptr<uchar>(v);
     valid.clear();
     for (int u = 0; u < disparity16.cols; ++u) {
-      if (row[u] <= min_disparity_ * 16) continue;
+      if (row[u] <= min_disparity * 16) continue;
       const int partner = static_cast<int>(std::lround(u - row[u] / 16.0));
       if (!inside_left[u] || partner < 0 || !inside_right[partner]) {
         row[u] = invalid;
@@ -140,12 +170,13 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
   }
   DensePoints out;
   out.disparity16 = disparity16;
+  out.min_disparity = min_disparity;
   std::vector<cv::Vec3d> points;
   const int stride = options_.sample_stride_px;
   for (int v = 0; v < disparity16.rows; v += stride) {
     const int16_t* row = disparity16.ptr<int16_t>(v);
     for (int u = 0; u < disparity16.cols; u += stride) {
-      if (row[u] <= min_disparity_ * 16) continue;  // invalid or at the search border
+      if (row[u] <= min_disparity * 16) continue;  // invalid or at the search border
       const double d = row[u] / 16.0;
       if (u - d < 0) continue;  // its partner would be left of the right image: a padding match
       const double z = focal_px_ * baseline_m_ / d;
@@ -175,7 +206,9 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
 }
 
 std::vector<cv::Vec3f> DenseStereo::PointsAtLeftPixels(
-    const cv::Mat& disparity16, const std::vector<cv::Point2f>& left_px) const {
+    const DensePoints& dense, const std::vector<cv::Point2f>& left_px) const {
+  const cv::Mat& disparity16 = dense.disparity16;
+  const int min_disparity = dense.min_disparity;
   const float nan = std::numeric_limits<float>::quiet_NaN();
   std::vector<cv::Vec3f> out(left_px.size(), cv::Vec3f(nan, nan, nan));
   if (disparity16.empty() || left_px.empty()) return out;
@@ -185,7 +218,7 @@ std::vector<cv::Vec3f> DenseStereo::PointsAtLeftPixels(
     const int v = static_cast<int>(std::lround(rect[i].y * scale_));
     if (u < 0 || v < 0 || u >= disparity16.cols || v >= disparity16.rows) continue;
     const int16_t raw = disparity16.at<int16_t>(v, u);
-    if (raw <= min_disparity_ * 16) continue;
+    if (raw <= min_disparity * 16) continue;
     if (u - raw / 16.0 < 0) continue;  // matched against the padding
     const double z = focal_px_ * baseline_m_ / (raw / 16.0);
     if (z < options_.min_depth_m || z > options_.max_depth_m) continue;

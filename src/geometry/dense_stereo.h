@@ -27,6 +27,10 @@ struct DenseStereoOptions {
   int block_size = 5;
   // SGBM uniqueness margin, percent: the best cost must beat the second best by this much.
   int uniqueness_ratio = 10;
+  // Block side and uniqueness margin for pairs reconstructed with marine snow suppressed
+  // (enhance.snow): dim, noisy water needs larger blocks and a stricter margin.
+  int snow_block_size = 11;
+  int snow_uniqueness_ratio = 25;
   // Speckle filter: connected disparity regions smaller than this many pixels are dropped...
   int speckle_window_px = 100;
   // ...where neighbours differ by at most this many disparity pixels.
@@ -38,6 +42,12 @@ struct DenseStereoOptions {
   // Left pixels closer to the left edge than this percentile of their row's disparities are
   // dropped: the right camera does not see them, and SGBM gives them a false, too-far match.
   double edge_disparity_percentile = 90;
+  // Search only the depths of the pair's own stereo points (their 2nd to 98th percentile, widened
+  // by this fraction either way) when it has at least points_bound_min_points of them; < 0 (the
+  // default) keeps min_depth_m..max_depth_m. Measured and not adopted: on the clear dives it
+  // raised completeness 0.909 -> 0.913 but the median error 4.68 -> 5.00 mm (docs/map.md).
+  double points_depth_margin = -1;
+  int points_bound_min_points = 20;
 
   Status Check() const;
   template <typename V>
@@ -48,11 +58,15 @@ struct DenseStereoOptions {
     v("max_depth_m", max_depth_m);
     v("block_size", block_size);
     v("uniqueness_ratio", uniqueness_ratio);
+    v("snow_block_size", snow_block_size);
+    v("snow_uniqueness_ratio", snow_uniqueness_ratio);
     v("speckle_window_px", speckle_window_px);
     v("speckle_range_px", speckle_range_px);
     v("max_lr_difference_px", max_lr_difference_px);
     v("sample_stride_px", sample_stride_px);
     v("edge_disparity_percentile", edge_disparity_percentile);
+    v("points_depth_margin", points_depth_margin);
+    v("points_bound_min_points", points_bound_min_points);
   }
 };
 
@@ -61,6 +75,7 @@ struct DensePoints {
   std::vector<cv::Vec3b> colors;          // BGR from the original left image
   std::vector<cv::Point2f> left_px;       // original (distorted) left pixel of each point
   cv::Mat disparity16;                    // SGBM disparity x 16 at the matching resolution
+  int min_disparity = 0;                  // of the search: disparity16 <= 16 x this is invalid
 };
 
 // The semi-global matching settings stereo and motion stereo share.
@@ -70,6 +85,7 @@ struct SgbmSettings {
   int speckle_window_px = 100;   // smaller connected disparity regions are dropped...
   int speckle_range_px = 2;      // ...where neighbours differ by at most this much
   int max_lr_difference_px = 1;  // left-right consistency, pixels
+  bool three_way = false;        // OpenCV's MODE_SGBM_3WAY (3 paths, parallel) instead of 5 paths
 };
 
 // Disparity x 16 of 8-bit grey `left` against `right` (same size) searched over [min_disparity,
@@ -88,13 +104,15 @@ class DenseStereo {
   DenseStereo(const StereoRig& rig, const DenseStereoOptions& options);
 
   // `left_gray`/`right_gray`: 8-bit grey images to match (enhanced or not) of the rig's size;
-  // `left_color`: the original left image for colours (grey or BGR). Thread-safe.
+  // `left_color`: the original left image for colours (grey or BGR); `point_depths_m`: the
+  // depths of the pair's stereo points, which bound the search (points_depth_margin).
+  // Thread-safe.
   DensePoints Compute(const cv::Mat& left_gray, const cv::Mat& right_gray,
-                      const cv::Mat& left_color) const;
+                      const cv::Mat& left_color, std::vector<double> point_depths_m = {}) const;
 
-  // Points in the left camera frame at original left pixels, from a disparity map of Compute
+  // Points in the left camera frame at original left pixels, from the disparity map of Compute
   // (nearest valid disparity); NaN where there is none.
-  std::vector<cv::Vec3f> PointsAtLeftPixels(const cv::Mat& disparity16,
+  std::vector<cv::Vec3f> PointsAtLeftPixels(const DensePoints& dense,
                                             const std::vector<cv::Point2f>& left_px) const;
 
  private:

@@ -184,7 +184,7 @@ MotionStereoPoints ComputeMotionStereo(const cv::Mat& ref_gray, const cv::Mat& r
   const cv::Mat disparity16 = PaddedSgbmDisparity16(
       l, r, min_disparity, num_disparities,
       {options.block_size, options.uniqueness_ratio, options.speckle_window_px,
-       options.speckle_range_px, options.max_lr_difference_px});
+       options.speckle_range_px, options.max_lr_difference_px, options.three_way});
   // Reference pixels whose true partner lies before the other image's content in their row (the
   // part of the reference view the other view does not overlap) still get some partner from
   // SGBM, at too small a disparity, i.e. too deep: per row, pixels closer to where the other

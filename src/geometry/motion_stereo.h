@@ -43,6 +43,9 @@ struct MotionStereoOptions {
   int speckle_range_px = 2;
   // Largest left-right disparity disagreement, pixels at the matching resolution.
   int max_lr_difference_px = 1;
+  // OpenCV's 3-path SGBM (MODE_SGBM_3WAY), which runs on OpenCV's threads, instead of 5 paths:
+  // the map stage is serial, so this shortens it on a multi-core machine.
+  bool three_way = false;
   // Keep one point per this many pixels in each direction of the matching resolution.
   int sample_stride_px = 2;
   // Reference pixels nearer the start of the other view's content in their rectified row than
@@ -79,6 +82,7 @@ struct MotionStereoOptions {
     v("speckle_window_px", speckle_window_px);
     v("speckle_range_px", speckle_range_px);
     v("max_lr_difference_px", max_lr_difference_px);
+    v("three_way", three_way);
     v("sample_stride_px", sample_stride_px);
     v("edge_disparity_percentile", edge_disparity_percentile);
     v("max_stereo_disagreement", max_stereo_disagreement);

@@ -90,16 +90,20 @@ void CheckPairImages(const cv::Mat& left, const cv::Mat& right,
   }
 }
 
-PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
-                           const StereoCalibration* calibration, const PairOptions& options,
-                           const PairRectifier* rectifier) {
-  options.Check().ThrowIfInvalid();
-  CheckPairImages(left, right, calibration);
+namespace {
 
+// One pass of ReconstructPair with snow suppressed or not.
+PairResult ReconstructPairOnce(const cv::Mat& left, const cv::Mat& right,
+                               const StereoCalibration* calibration, const PairOptions& options,
+                               const PairRectifier* rectifier, bool remove_snow) {
   StageTimer t_enhance;
-  const cv::Mat left_gray = ToGray8(left), right_gray = ToGray8(right);
-  const cv::Mat left_enh = Enhance(left_gray, options.enhance);
-  const cv::Mat right_enh = Enhance(right_gray, options.enhance);
+  // Snow is removed once, from the grey images both the enhancement and the sub-pixel stage read.
+  const cv::Mat left_gray = RemoveSnowIf(remove_snow, ToGray8(left), options.enhance.snow);
+  const cv::Mat right_gray = RemoveSnowIf(remove_snow, ToGray8(right), options.enhance.snow);
+  EnhanceOptions enhance = options.enhance;
+  enhance.snow.mode = SnowMode::kOff;
+  const cv::Mat left_enh = Enhance(left_gray, enhance);
+  const cv::Mat right_enh = Enhance(right_gray, enhance);
   const double enhance_ms = t_enhance.ElapsedMs();
 
   StageTimer t_detect;
@@ -113,14 +117,46 @@ PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
       std::move(left_features), std::move(right_features), calibration, options, rectifier);
   r.timings.enhance_ms = enhance_ms;
   r.timings.detect_ms = detect_ms;
+  r.snow_removed = remove_snow;
+  return r;
+}
+
+void AddTimings(const PairTimings& other, PairTimings& t) {
+  t.enhance_ms += other.enhance_ms;
+  t.detect_ms += other.detect_ms;
+  t.match_ms += other.match_ms;
+  t.filter_ms += other.filter_ms;
+  t.triangulate_ms += other.triangulate_ms;
+  t.mesh_ms += other.mesh_ms;
+}
+
+}  // namespace
+
+PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
+                           const StereoCalibration* calibration, const PairOptions& options,
+                           const PairRectifier* rectifier) {
+  options.Check().ThrowIfInvalid();
+  CheckPairImages(left, right, calibration);
+  const SnowOptions& snow = options.enhance.snow;
+  PairResult r =
+      ReconstructPairOnce(left, right, calibration, options, rectifier, snow.mode == SnowMode::kOn);
+  // Auto: marine snow takes the keypoints and the floor keeps few points (clear water keeps
+  // 17-29 % of its left keypoints as points, snowy turbid water 1-2 %): try without the snow.
+  if (snow.mode == SnowMode::kAuto && calibration != nullptr &&
+      r.num_valid_points() <
+          snow.auto_max_point_fraction * static_cast<double>(r.left.keypoints.size())) {
+    PairResult s = ReconstructPairOnce(left, right, calibration, options, rectifier, true);
+    if (s.num_valid_points() > r.num_valid_points()) std::swap(r, s);
+    AddTimings(s.timings, r.timings);  // the time of both passes
+    r.snow_retried = true;
+  }
   return r;
 }
 
 PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
                                    const cv::Mat& left_gray, const cv::Mat& right_gray,
                                    Features left_features, Features right_features,
-                                   const StereoCalibration* calibration,
-                                   const PairOptions& options,
+                                   const StereoCalibration* calibration, const PairOptions& options,
                                    const PairRectifier* rectifier) {
   options.Check().ThrowIfInvalid();
   CheckPairImages(left, right, calibration);

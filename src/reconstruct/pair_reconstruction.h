@@ -91,6 +91,8 @@ struct PairResult {
   std::vector<cv::Vec3b> colors;        // BGR colour of each point, from the original left image
   SurfaceMesh mesh;                     // faces index the triangulated points
   PairTimings timings;
+  bool snow_removed = false;  // found on images with marine snow suppressed (enhance.snow)
+  bool snow_retried = false;  // snow auto: reconstructed a second time, with the other setting
 
   int num_valid_points() const { return triangulation.count(PointStatus::kValid); }
 };

@@ -289,6 +289,7 @@ Status RegistrationOptions::Check() const {
   return FirstError(
       {CheckAtLeast("window_pairs", window_pairs, 1), CheckRange("ratio", ratio, 0.0, 1.0),
        CheckAtLeast("min_points", min_points, 4), CheckAtLeast("min_inliers", min_inliers, 4),
+       CheckAtLeast("max_skipped_pairs", max_skipped_pairs, 0),
        CheckPositive("ransac_threshold_px", ransac_threshold_px),
        CheckAtLeast("ransac_iterations", ransac_iterations, 1),
        CheckRange("ransac_confidence", ransac_confidence, 0.5, 0.999999),
@@ -394,6 +395,12 @@ PairRegistration MapBuilder::AddPair(const PairObservation& pair) {
   std::vector<int64_t> landmark_of_keypoint;
   const bool registered = Register(pair, &world_from_left, &landmark_of_keypoint, &result);
   result.register_ms = MsSince(start);
+  if (!registered && consecutive_skips_ < options_.registration.max_skipped_pairs) {
+    ++consecutive_skips_;
+    result.status = RegistrationStatus::kSkipped;
+    return result;
+  }
+  consecutive_skips_ = 0;
   if (!registered) {
     start = std::chrono::steady_clock::now();
     StartSegment(pair);

@@ -38,8 +38,12 @@ struct RegistrationOptions {
   double ratio = 0.8;
   // A pair with fewer valid points is not added to the map.
   int min_points = 10;
-  // Fewer PnP inliers than this: tracking is lost and a new segment starts.
+  // Fewer PnP inliers than this: the pair cannot be registered.
   int min_inliers = 20;
+  // Up to this many consecutive pairs that cannot be registered are skipped (left out of the
+  // map) while the next pair tries the same map; one more and tracking is lost: that pair starts
+  // a new segment. A blurred instant or a burst of snow then costs a pair, not a segment.
+  int max_skipped_pairs = 2;
   // RANSAC inlier threshold, original left pixels.
   double ransac_threshold_px = 2.0;
   // RANSAC iteration limit (seeded, so runs repeat exactly).
@@ -70,6 +74,7 @@ struct RegistrationOptions {
     v("ratio", ratio);
     v("min_points", min_points);
     v("min_inliers", min_inliers);
+    v("max_skipped_pairs", max_skipped_pairs);
     v("ransac_threshold_px", ransac_threshold_px);
     v("ransac_iterations", ransac_iterations);
     v("ransac_confidence", ransac_confidence);
@@ -175,12 +180,14 @@ enum class RegistrationStatus {
   kRegistered,  // registered to the current segment
   kLost,        // could not be registered: it starts a new segment (as its origin)
   kNoPoints,    // too few valid points: not in the map
+  kSkipped,     // could not be registered: not in the map, the next pair tries the same segment
 };
-constexpr std::array<EnumName<RegistrationStatus>, 4> kRegistrationStatusNames{{
+constexpr std::array<EnumName<RegistrationStatus>, 5> kRegistrationStatusNames{{
     {RegistrationStatus::kOrigin, "origin"},
     {RegistrationStatus::kRegistered, "registered"},
     {RegistrationStatus::kLost, "lost"},
     {RegistrationStatus::kNoPoints, "no_points"},
+    {RegistrationStatus::kSkipped, "skipped"},
 }};
 constexpr std::span<const EnumName<RegistrationStatus>> EnumNames(RegistrationStatus) {
   return kRegistrationStatusNames;
@@ -276,6 +283,7 @@ class MapBuilder {
   int64_t motion_points_ = 0;
   int64_t motion_disagreeing_ = 0;
   int motion_skipped_ = 0;
+  int consecutive_skips_ = 0;  // pairs skipped since the last registered one
 };
 
 }  // namespace reefmesh

@@ -119,7 +119,7 @@ TEST_F(DenseStereoTest, PointsAtLeftPixelsGiveTheDepthThere) {
   const DensePoints out = dense.Compute(left_, right_, left_);
   const std::vector<cv::Point2f> px{{320, 240}, {400.3f, 100.7f}, {550, 420},
                                     {150, 300}, {-20, 240},       {320, 600}};
-  const std::vector<cv::Vec3f> p = dense.PointsAtLeftPixels(out.disparity16, px);
+  const std::vector<cv::Vec3f> p = dense.PointsAtLeftPixels(out, px);
   ASSERT_EQ(p.size(), px.size());
   for (size_t i = 0; i < 4; ++i) {
     ASSERT_TRUE(std::isfinite(p[i][2])) << px[i];
@@ -130,7 +130,7 @@ TEST_F(DenseStereoTest, PointsAtLeftPixelsGiveTheDepthThere) {
   }
   // Outside the image: no depth.
   for (size_t i = 4; i < px.size(); ++i) EXPECT_TRUE(std::isnan(p[i][2])) << px[i];
-  EXPECT_TRUE(std::isnan(dense.PointsAtLeftPixels(cv::Mat(), px)[0][2]));
+  EXPECT_TRUE(std::isnan(dense.PointsAtLeftPixels(DensePoints{}, px)[0][2]));
 }
 
 TEST_F(DenseStereoTest, BadOptionsNameTheKey) {

@@ -138,6 +138,36 @@ TEST(PairReconstructionTest, UncalibratedFlseaKeepsMatchesThroughFundamentalRans
   }
 }
 
+TEST(PairReconstructionTest, SnowAutoRetriesOnlyPairsWithFewPointsAndKeepsTheBetterPass) {
+  const StereoPair pair = testing::MiddleburyPairs()[0];
+  const cv::Mat left = cv::imread(pair.left, cv::IMREAD_COLOR);
+  const cv::Mat right = cv::imread(pair.right, cv::IMREAD_COLOR);
+  const StereoCalibration calib = RectifiedRig(left.size());
+  PairOptions o;
+  ASSERT_EQ(o.enhance.snow.mode, SnowMode::kAuto);
+  // A clear in-air pair keeps far more than 5 % of its keypoints: one pass, no snow removal.
+  const PairResult clear = ReconstructPair(left, right, &calib, o);
+  EXPECT_FALSE(clear.snow_retried);
+  EXPECT_FALSE(clear.snow_removed);
+  EXPECT_GT(clear.num_valid_points(),
+            o.enhance.snow.auto_max_point_fraction * clear.left.keypoints.size());
+  // Every pair falls under a fraction of 1: the second pass runs, the pass with more points is
+  // kept, and the time of both is counted.
+  o.enhance.snow.auto_max_point_fraction = 1.0;
+  const PairResult retried = ReconstructPair(left, right, &calib, o);
+  EXPECT_TRUE(retried.snow_retried);
+  o.enhance.snow.mode = SnowMode::kOn;
+  const PairResult on = ReconstructPair(left, right, &calib, o);
+  EXPECT_TRUE(on.snow_removed);
+  EXPECT_FALSE(on.snow_retried);
+  const PairResult& better = on.num_valid_points() > clear.num_valid_points() ? on : clear;
+  EXPECT_EQ(retried.snow_removed, better.snow_removed);
+  EXPECT_EQ(retried.num_valid_points(), better.num_valid_points());
+  // Without a calibration there are no points to judge by: no retry.
+  o.enhance.snow.mode = SnowMode::kAuto;
+  EXPECT_FALSE(ReconstructPair(left, right, nullptr, o).snow_retried);
+}
+
 TEST(PairReconstructionTest, SizeMismatchNamesBothSizes) {
   const cv::Mat left(100, 120, CV_8UC1, cv::Scalar(10)), right(100, 120, CV_8UC1, cv::Scalar(10));
   const StereoCalibration calib = RectifiedRig(cv::Size(640, 480));

@@ -455,7 +455,9 @@ TEST_F(MapBuilderTest, UnrelatedPairIsLostAndStartsANewSegment) {
   std::vector<Observation> obs;
   for (int k = 0; k < 3; ++k) obs.push_back(Observe(rig_, scene_, k, 0.0));
   obs.push_back(Observe(rig_, scene_, 3, 0.0, /*fresh_descriptors=*/true));
-  const MapRun run = Feed(rig_, obs);
+  MapOptions options;
+  options.registration.max_skipped_pairs = 0;
+  const MapRun run = Feed(rig_, obs, options);
   ASSERT_EQ(run.results.size(), 4u);
   EXPECT_EQ(run.results[2].status, RegistrationStatus::kRegistered);
   EXPECT_EQ(run.results[3].status, RegistrationStatus::kLost);
@@ -472,6 +474,43 @@ TEST_F(MapBuilderTest, UnrelatedPairIsLostAndStartsANewSegment) {
   ASSERT_EQ(second.pairs.size(), 1u);
   EXPECT_EQ(second.pairs[0].pair_index, 3);
   EXPECT_TRUE(second.pairs[0].world_from_left.isApprox(Eigen::Isometry3d::Identity()));
+}
+
+TEST_F(MapBuilderTest, UnregisterablePairIsSkippedAndTheNextJoinsTheSameSegment) {
+  // Pair 3 (a blurred instant, say) matches nothing in the map; pair 4 still overlaps pair 2.
+  std::vector<Observation> obs;
+  for (int k = 0; k < 6; ++k)
+    obs.push_back(Observe(rig_, scene_, k, 0.0, /*fresh_descriptors=*/k == 3));
+  const MapRun run = Feed(rig_, obs);
+  ASSERT_EQ(run.results.size(), 6u);
+  EXPECT_EQ(run.results[3].status, RegistrationStatus::kSkipped);
+  EXPECT_EQ(run.results[3].segment, -1);
+  EXPECT_EQ(run.results[4].status, RegistrationStatus::kRegistered);
+  EXPECT_EQ(run.results[4].segment, 0);
+  EXPECT_EQ(run.results[5].status, RegistrationStatus::kRegistered);
+  ASSERT_EQ(run.builder->num_segments(), 1);
+  const MapSegment& segment = run.builder->segment(0);
+  ASSERT_EQ(segment.pairs.size(), 5u);
+  EXPECT_EQ(segment.pairs[3].pair_index, 4);
+  EXPECT_LT(PoseErrorsOf(segment, scene_).worst_position_m, 0.001);
+}
+
+TEST_F(MapBuilderTest, OneMoreUnregisterablePairThanMaySkipStartsANewSegment) {
+  std::vector<Observation> obs;
+  for (int k = 0; k < 6; ++k)
+    obs.push_back(Observe(rig_, scene_, k, 0.0, /*fresh_descriptors=*/k >= 2 && k <= 4));
+  MapOptions options;
+  options.registration.max_skipped_pairs = 2;
+  const MapRun run = Feed(rig_, obs, options);
+  EXPECT_EQ(run.results[2].status, RegistrationStatus::kSkipped);
+  EXPECT_EQ(run.results[3].status, RegistrationStatus::kSkipped);
+  // The third in a row is lost and starts segment 1; pair 5 (the scene's descriptors again)
+  // matches nothing of that segment's fresh ones and is skipped there.
+  EXPECT_EQ(run.results[4].status, RegistrationStatus::kLost);
+  EXPECT_EQ(run.results[4].segment, 1);
+  EXPECT_EQ(run.results[5].status, RegistrationStatus::kSkipped);
+  ASSERT_EQ(run.builder->num_segments(), 2);
+  EXPECT_EQ(run.builder->segment(0).pairs.size(), 2u);
 }
 
 TEST_F(MapBuilderTest, PairWithTooFewPointsIsNotInTheMap) {
