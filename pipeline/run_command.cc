@@ -187,13 +187,11 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib,
   if (dense && r.status == PairStatus::kOk) {
     const auto start = std::chrono::steady_clock::now();
     // Dense and motion stereo match the images the pair's points came from (snow or not).
-    EnhanceOptions enhance = config.pair.enhance;
-    enhance.snow.mode = r.snow_removed ? SnowMode::kOn : SnowMode::kOff;
-    const cv::Mat left_enhanced = Enhance(ToGray8(item.left), enhance);
+    const cv::Mat& left_enhanced = r.left_enhanced;
     std::vector<double> point_depths_m;
     for (const PlyVertex& p : o.points) point_depths_m.push_back(p.z);
-    const DensePoints d = dense->Compute(left_enhanced, Enhance(ToGray8(item.right), enhance),
-                                         item.left, std::move(point_depths_m));
+    const DensePoints d =
+        dense->Compute(left_enhanced, r.right_enhanced, item.left, std::move(point_depths_m));
     if (config.map.motion_stereo.enabled) {
       // Small copies of the left image for the map's motion stereo against the next pair.
       const cv::Size size = MotionStereoSize(item.left.size(), config.map.motion_stereo);

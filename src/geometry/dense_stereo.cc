@@ -11,10 +11,6 @@
 namespace reefmesh {
 
 Status DenseStereoOptions::Check() const {
-  Status block =
-      (block_size % 2 == 1)
-          ? Status::Ok()
-          : Status::Invalid("block_size = " + std::to_string(block_size) + ": must be odd");
   return FirstError(
       {CheckRange("max_width_px", max_width_px, 32, 100000),
        CheckPositive("min_depth_m", min_depth_m),
@@ -22,12 +18,9 @@ Status DenseStereoOptions::Check() const {
            ? Status::Ok()
            : Status::Invalid("max_depth_m = " + FormatValue(max_depth_m) +
                              ": must exceed min_depth_m = " + FormatValue(min_depth_m)),
-       CheckRange("block_size", block_size, 1, 31), block,
+       CheckRange("block_size", block_size, 1, 31), CheckOdd("block_size", block_size),
        CheckRange("snow_block_size", snow_block_size, 1, 31),
-       snow_block_size % 2 == 1
-           ? Status::Ok()
-           : Status::Invalid("snow_block_size = " + std::to_string(snow_block_size) +
-                             ": must be odd"),
+       CheckOdd("snow_block_size", snow_block_size),
        CheckRange("snow_uniqueness_ratio", snow_uniqueness_ratio, 0, 100),
        CheckRange("uniqueness_ratio", uniqueness_ratio, 0, 100),
        CheckAtLeast("speckle_window_px", speckle_window_px, 0),
@@ -105,6 +98,24 @@ DenseStereo::DenseStereo(const StereoRig& rig, const DenseStereoOptions& options
       std::max(16, static_cast<int>(std::ceil((d_max - min_disparity_) / 16.0)) * 16);
 }
 
+std::pair<double, double> DepthQuantiles(std::vector<double>& depths_m, double lo, double hi) {
+  const auto at = [&](double q) {
+    const auto k = static_cast<std::ptrdiff_t>(q * static_cast<double>(depths_m.size() - 1));
+    std::nth_element(depths_m.begin(), depths_m.begin() + k, depths_m.end());
+    return depths_m[static_cast<size_t>(k)];
+  };
+  const double lo_m = at(lo);
+  return {lo_m, at(hi)};
+}
+
+int16_t RowDisparityPercentile(std::vector<int16_t>& valid, double percentile) {
+  const size_t k =
+      std::min(valid.size() - 1,
+               static_cast<size_t>(percentile / 100.0 * static_cast<double>(valid.size())));
+  std::nth_element(valid.begin(), valid.begin() + static_cast<std::ptrdiff_t>(k), valid.end());
+  return valid[k];
+}
+
 DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_gray,
                                  const cv::Mat& left_color,
                                  std::vector<double> point_depths_m) const {
@@ -115,15 +126,10 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
   int min_disparity = min_disparity_, num_disparities = num_disparities_;
   if (options_.points_depth_margin >= 0 &&
       static_cast<int>(point_depths_m.size()) >= options_.points_bound_min_points) {
-    const auto at = [&](double q) {
-      const auto k =
-          static_cast<std::ptrdiff_t>(q * static_cast<double>(point_depths_m.size() - 1));
-      std::nth_element(point_depths_m.begin(), point_depths_m.begin() + k, point_depths_m.end());
-      return point_depths_m[static_cast<size_t>(k)];
-    };
+    const auto [p2_m, p98_m] = DepthQuantiles(point_depths_m, 0.02, 0.98);
     const double m = options_.points_depth_margin;
-    const double near_m = std::max(options_.min_depth_m, at(0.02) / (1 + m));
-    const double far_m = std::min(options_.max_depth_m, at(0.98) * (1 + m));
+    const double near_m = std::max(options_.min_depth_m, p2_m / (1 + m));
+    const double far_m = std::min(options_.max_depth_m, p98_m * (1 + m));
     if (far_m > near_m) {
       // Within the fixed range, so the padding and the content masks still hold.
       min_disparity =
@@ -161,11 +167,9 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
       }
     }
     if (valid.empty()) continue;
-    const size_t k =
-        std::min(valid.size() - 1, static_cast<size_t>(options_.edge_disparity_percentile / 100.0 *
-                                                       static_cast<double>(valid.size())));
-    std::nth_element(valid.begin(), valid.begin() + static_cast<std::ptrdiff_t>(k), valid.end());
-    const int edge = static_cast<int>(std::ceil(valid[k] / 16.0)) + options_.block_size / 2;
+    const int16_t edge_disparity16 =
+        RowDisparityPercentile(valid, options_.edge_disparity_percentile);
+    const int edge = static_cast<int>(std::ceil(edge_disparity16 / 16.0)) + options_.block_size / 2;
     for (int u = 0; u < std::min(edge, disparity16.cols); ++u) row[u] = invalid;
   }
   DensePoints out;

@@ -6,6 +6,7 @@
 // a left-right consistency check, a uniqueness margin and speckle filtering, and every
 // `sample_stride_px`-th pixel with a valid disparity becomes a point in the left camera frame.
 #include <opencv2/core.hpp>
+#include <utility>
 #include <vector>
 
 #include "geometry/stereo_rig.h"
@@ -93,6 +94,14 @@ struct SgbmSettings {
 // images are padded on the left so that every pixel whose partner lies inside `right` is matched.
 cv::Mat PaddedSgbmDisparity16(const cv::Mat& left, const cv::Mat& right, int min_disparity,
                               int num_disparities, const SgbmSettings& settings);
+
+// Element floor(q (n - 1)) of `depths_m` (reordered) for q = lo and q = hi in [0, 1]: the depth
+// range of a pair's points that bounds a search. `depths_m` must not be empty.
+std::pair<double, double> DepthQuantiles(std::vector<double>& depths_m, double lo, double hi);
+
+// Element min(n - 1, floor(percentile / 100 n)) of a row's valid disparities (reordered): the
+// row-edge rule of stereo and motion stereo. `valid` must not be empty.
+int16_t RowDisparityPercentile(std::vector<int16_t>& valid, double percentile);
 
 // Pixels of `content` (255 on image content, 0 off it) whose whole matching block, one pixel
 // more as bilinear resampling blends the last content pixel, lies on content.

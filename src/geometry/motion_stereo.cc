@@ -13,26 +13,22 @@
 namespace reefmesh {
 
 Status MotionStereoOptions::Check() const {
-  Status block =
-      (block_size % 2 == 1)
-          ? Status::Ok()
-          : Status::Invalid("block_size = " + std::to_string(block_size) + ": must be odd");
-  return FirstError({CheckRange("max_width_px", max_width_px, 32, 100000),
-                     CheckRange("min_parallax_deg", min_parallax_deg, 0.0, 90.0),
-                     CheckRange("depth_margin", depth_margin, 0.0, 0.9),
-                     CheckRange("max_disparities", max_disparities, 16, 4096),
-                     CheckRange("max_canvas_scale", max_canvas_scale, 1.0, 4.0),
-                     CheckRange("edge_disparity_percentile", edge_disparity_percentile, 0.0, 100.0),
-                     CheckRange("block_size", block_size, 1, 31), block,
-                     CheckRange("uniqueness_ratio", uniqueness_ratio, 0, 100),
-                     CheckAtLeast("speckle_window_px", speckle_window_px, 0),
-                     CheckAtLeast("speckle_range_px", speckle_range_px, 0),
-                     CheckAtLeast("max_lr_difference_px", max_lr_difference_px, -1),
-                     CheckAtLeast("sample_stride_px", sample_stride_px, 1),
-                     CheckAtLeast("max_stereo_disagreement", max_stereo_disagreement, 0.0),
-                     CheckAtLeast("agreement_cell_px", agreement_cell_px, 1),
-                     CheckAtLeast("fill_cell_px", fill_cell_px, 0),
-                     CheckAtLeast("weight", weight, 0.0)});
+  return FirstError(
+      {CheckRange("max_width_px", max_width_px, 32, 100000),
+       CheckRange("min_parallax_deg", min_parallax_deg, 0.0, 90.0),
+       CheckRange("depth_margin", depth_margin, 0.0, 0.9),
+       CheckRange("max_disparities", max_disparities, 16, 4096),
+       CheckRange("max_canvas_scale", max_canvas_scale, 1.0, 4.0),
+       CheckRange("edge_disparity_percentile", edge_disparity_percentile, 0.0, 100.0),
+       CheckRange("block_size", block_size, 1, 31), CheckOdd("block_size", block_size),
+       CheckRange("uniqueness_ratio", uniqueness_ratio, 0, 100),
+       CheckAtLeast("speckle_window_px", speckle_window_px, 0),
+       CheckAtLeast("speckle_range_px", speckle_range_px, 0),
+       CheckAtLeast("max_lr_difference_px", max_lr_difference_px, -1),
+       CheckAtLeast("sample_stride_px", sample_stride_px, 1),
+       CheckAtLeast("max_stereo_disagreement", max_stereo_disagreement, 0.0),
+       CheckAtLeast("agreement_cell_px", agreement_cell_px, 1),
+       CheckAtLeast("fill_cell_px", fill_cell_px, 0), CheckAtLeast("weight", weight, 0.0)});
 }
 
 cv::Size MotionStereoSize(cv::Size image_size, const MotionStereoOptions& options) {
@@ -202,12 +198,10 @@ MotionStereoPoints ComputeMotionStereo(const cv::Mat& ref_gray, const cv::Mat& r
       if (row[u] > min_disparity * 16) valid.push_back(row[u]);
     }
     if (valid.empty()) continue;
-    const size_t k =
-        std::min(valid.size() - 1, static_cast<size_t>(options.edge_disparity_percentile / 100.0 *
-                                                       static_cast<double>(valid.size())));
-    std::nth_element(valid.begin(), valid.begin() + static_cast<std::ptrdiff_t>(k), valid.end());
-    first_valid[v] =
-        content_start + static_cast<int>(std::ceil(valid[k] / 16.0)) + options.block_size / 2;
+    const int16_t edge_disparity16 =
+        RowDisparityPercentile(valid, options.edge_disparity_percentile);
+    first_valid[v] = content_start + static_cast<int>(std::ceil(edge_disparity16 / 16.0)) +
+                     options.block_size / 2;
   }
   const cv::Matx33d ref_from_rect = cv::Matx33d(r1).t();
   const int16_t top = static_cast<int16_t>((min_disparity + num_disparities - 1) * 16);

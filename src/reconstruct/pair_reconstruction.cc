@@ -118,6 +118,8 @@ PairResult ReconstructPairOnce(const cv::Mat& left, const cv::Mat& right,
   r.timings.enhance_ms = enhance_ms;
   r.timings.detect_ms = detect_ms;
   r.snow_removed = remove_snow;
+  r.left_enhanced = left_enh;
+  r.right_enhanced = right_enh;
   return r;
 }
 

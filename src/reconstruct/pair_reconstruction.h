@@ -92,6 +92,9 @@ struct PairResult {
   SurfaceMesh mesh;                     // faces index the triangulated points
   PairTimings timings;
   bool snow_removed = false;  // found on images with marine snow suppressed (enhance.snow)
+  // The enhanced grey images the features were found on (ReconstructPair only), for later
+  // stages that match the same images (dense and motion stereo).
+  cv::Mat left_enhanced, right_enhanced;
   bool snow_retried = false;  // snow auto: reconstructed a second time, with the other setting
 
   int num_valid_points() const { return triangulation.count(PointStatus::kValid); }

@@ -15,7 +15,9 @@
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/features2d.hpp>
 #include <set>
+#include <tuple>
 
+#include "geometry/dense_stereo.h"
 #include "util/check.h"
 
 namespace reefmesh {
@@ -609,13 +611,7 @@ void MapBuilder::AddToWindow(const PairObservation& pair, const Eigen::Isometry3
     for (const cv::Vec3d& p : pair.point_in_left) depths.push_back(p[2]);
     for (const cv::Vec3f& p : pair.dense_in_left) depths.push_back(p[2]);
     if (!depths.empty()) {
-      const auto at = [&](double q) {
-        const auto k = static_cast<std::ptrdiff_t>(q * static_cast<double>(depths.size() - 1));
-        std::nth_element(depths.begin(), depths.begin() + k, depths.end());
-        return depths[static_cast<size_t>(k)];
-      };
-      wp.min_depth_m = at(0.02);
-      wp.max_depth_m = at(0.98);
+      std::tie(wp.min_depth_m, wp.max_depth_m) = DepthQuantiles(depths, 0.02, 0.98);
     }
   }
 

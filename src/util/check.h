@@ -47,8 +47,16 @@ Status CheckPositive(const char* key, T value) {
 template <typename T>
 Status CheckAtLeast(const char* key, T value, T lo) {
   if (!(value >= lo)) {
-    return Status::Invalid(std::string(key) + " = " + FormatValue(value) + ": must be >= " +
-                           FormatValue(lo));
+    return Status::Invalid(std::string(key) + " = " + FormatValue(value) +
+                           ": must be >= " + FormatValue(lo));
+  }
+  return Status::Ok();
+}
+
+// An odd integer (window and block sides).
+inline Status CheckOdd(const char* key, int value) {
+  if (value % 2 == 0) {
+    return Status::Invalid(std::string(key) + " = " + FormatValue(value) + ": must be odd");
   }
   return Status::Ok();
 }
