@@ -374,6 +374,21 @@ select:
   ransac_threshold_px: 2
   # Fewer tracked inlier corners than this: tracking is lost (overlap unknown).
   min_tracked_points: 15
+  # Motion cue for the blur that sharpness misses when noise or marine snow, not the floor, set
+  # it: a frame whose image velocity since the previous trackable frame departs from the median
+  # velocity of the recent frames by more than this (analysis pixels per second) is blurred,
+  # since blur length is image speed times exposure; <= 0 turns the cue off.
+  max_motion_jerk_px_per_s: 36
+  # Frames whose motion makes up that median...
+  motion_reference_frames: 30
+  # ...and how many of them it needs before the cue judges (a shake early in a dive).
+  motion_min_reference_frames: 5
+  # A motion fit with fewer RANSAC inliers than this fraction of the tracked corners gives no
+  # verdict: in turbid water corners on noise and drifting snow disagree and the fit is unsure.
+  motion_min_inlier_fraction: 0.5
+  # Frames within this many frames of a blurred one, either side, are not selected: a shake's
+  # first and last frames and its turning point move too little to be flagged themselves.
+  blur_guard_frames: 3
 
 # Scheduling and outputs of whole-dive runs.
 run:

@@ -6,6 +6,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
+#include <optional>
 #include <string>
 
 #include "util/check.h"
@@ -31,6 +32,47 @@ void ValidateImage(const cv::Mat& image, const char* name, int64_t left_frame) {
   }
 }
 
+// Displacement of the image centre from `from` to `to` (similarity fitted to tracked corners);
+// empty when too few corners track or too few of them agree with the fit.
+std::optional<cv::Point2d> CentreMotion(const cv::Mat& from, const cv::Mat& to,
+                                        const SelectOptions& o) {
+  std::vector<cv::Point2f> corners, forward, backward;
+  cv::goodFeaturesToTrack(from, corners, o.max_track_points, o.corner_quality,
+                          o.corner_min_distance_px);
+  if (static_cast<int>(corners.size()) < o.min_tracked_points) return std::nullopt;
+  std::vector<uchar> status_forward, status_backward;
+  std::vector<float> error;
+  cv::calcOpticalFlowPyrLK(from, to, corners, forward, status_forward, error, FlowWindow(o),
+                           o.flow_pyramid_levels);
+  cv::calcOpticalFlowPyrLK(to, from, forward, backward, status_backward, error, FlowWindow(o),
+                           o.flow_pyramid_levels);
+  std::vector<cv::Point2f> a, b;
+  for (size_t i = 0; i < corners.size(); ++i) {
+    if (status_forward[i] && status_backward[i] &&
+        cv::norm(backward[i] - corners[i]) <= o.forward_backward_px) {
+      a.push_back(corners[i]);
+      b.push_back(forward[i]);
+    }
+  }
+  if (static_cast<int>(a.size()) < o.min_tracked_points) return std::nullopt;
+  std::vector<uchar> inliers;
+  const cv::Mat m = cv::estimateAffinePartial2D(a, b, inliers, cv::RANSAC, o.ransac_threshold_px);
+  const int inlier_count = cv::countNonZero(inliers);
+  if (m.empty() || inlier_count < o.min_tracked_points ||
+      inlier_count < o.motion_min_inlier_fraction * static_cast<double>(a.size())) {
+    return std::nullopt;
+  }
+  const double cx = from.cols / 2.0, cy = from.rows / 2.0;
+  return cv::Point2d(m.at<double>(0, 0) * cx + m.at<double>(0, 1) * cy + m.at<double>(0, 2) - cx,
+                     m.at<double>(1, 0) * cx + m.at<double>(1, 1) * cy + m.at<double>(1, 2) - cy);
+}
+
+double Median(std::vector<double> v) {
+  const size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid), v.end());
+  return v[mid];
+}
+
 }  // namespace
 
 Status SelectOptions::Check() const {
@@ -52,6 +94,11 @@ Status SelectOptions::Check() const {
       CheckPositive("forward_backward_px", forward_backward_px),
       CheckPositive("ransac_threshold_px", ransac_threshold_px),
       CheckAtLeast("min_tracked_points", min_tracked_points, 4),
+      CheckRange("max_motion_jerk_px_per_s", max_motion_jerk_px_per_s, -1.0, 100000.0),
+      CheckRange("motion_reference_frames", motion_reference_frames, 2, 10000),
+      CheckRange("motion_min_reference_frames", motion_min_reference_frames, 1, 10000),
+      CheckRange("motion_min_inlier_fraction", motion_min_inlier_fraction, 0.0, 1.0),
+      CheckRange("blur_guard_frames", blur_guard_frames, 0, 1000),
   });
   if (!s.ok()) return s;
   if (!(target_overlap - window_overlap_margin > 0) ||
@@ -67,6 +114,16 @@ Status SelectOptions::Check() const {
   }
   if (flow_window_px % 2 == 0) {
     return Status::Invalid("flow_window_px = " + FormatValue(flow_window_px) + ": must be odd");
+  }
+  if (motion_min_reference_frames > motion_reference_frames) {
+    return Status::Invalid(
+        "motion_min_reference_frames = " + FormatValue(motion_min_reference_frames) +
+        ": must be <= motion_reference_frames (" + FormatValue(motion_reference_frames) + ")");
+  }
+  if (blur_guard_frames >= max_window_frames) {
+    return Status::Invalid("blur_guard_frames = " + FormatValue(blur_guard_frames) +
+                           ": must be < max_window_frames (" + FormatValue(max_window_frames) +
+                           "), the frames the caller buffers");
   }
   if (min_tracked_points > max_track_points) {
     return Status::Invalid("min_tracked_points = " + FormatValue(min_tracked_points) +
@@ -142,6 +199,8 @@ nlohmann::json SelectStats::ToJson() const {
   j["blurred"] = blurred;
   j["black"] = black;
   j["frozen"] = frozen;
+  j["jerky"] = jerky;
+  j["guarded"] = guarded;
   j["selected"] = selected;
   j["tracking_losses"] = tracking_losses;
   nlohmann::json list = nlohmann::json::array();
@@ -209,6 +268,82 @@ void PairSelector::UpdateStretches(int64_t left_frame, FrameFlag flag) {
     stats_.stretches.back().last_frame = left_frame;
   } else {
     stats_.stretches.push_back({left_frame, left_frame, flag});
+  }
+}
+
+bool PairSelector::UpdateMotion(const FrameObservation& obs) {
+  if (options_.max_motion_jerk_px_per_s <= 0) return false;
+  bool jerk = false;
+  if (!have_motion_start_) {
+    have_motion_start_ = true;
+    motion_start_frame_ = obs.left_frame;
+    motion_start_time_s_ = obs.time_s;
+  }
+  if (have_motion_image_) {
+    // Motion per frame (frozen frames in between repeat the image before them: divide by the
+    // frames elapsed), judged against the threshold times the mean frame interval so far: per
+    // frame, as variable-frame-rate timestamps jitter.
+    const int64_t gap = obs.left_frame - motion_frame_;
+    const double frame_interval_s = (obs.time_s - motion_start_time_s_) /
+                                    static_cast<double>(obs.left_frame - motion_start_frame_);
+    const double max_jerk_px = options_.max_motion_jerk_px_per_s * frame_interval_s;
+    const std::optional<cv::Point2d> d = CentreMotion(motion_image_, obs.left_small, options_);
+    if (d && gap > 0 && frame_interval_s > 0) {
+      const cv::Point2d v = *d / static_cast<double>(gap);
+      if (recent_motion_.size() >= static_cast<size_t>(options_.motion_min_reference_frames)) {
+        std::vector<double> xs, ys;
+        for (const cv::Point2d& m : recent_motion_) {
+          xs.push_back(m.x);
+          ys.push_back(m.y);
+        }
+        const cv::Point2d reference(Median(xs), Median(ys));
+        jerk = cv::norm(v - reference) > max_jerk_px;
+      }
+      // A shake's motions stay out of the reference, lest a long one drag the median along,
+      // unless they last half a reference: then the motion has changed for good (a turn), and
+      // they become the reference.
+      if (jerk) {
+        jerk_motion_.push_back(v);
+        if (2 * jerk_motion_.size() >= static_cast<size_t>(options_.motion_reference_frames)) {
+          recent_motion_ = std::move(jerk_motion_);
+          jerk_motion_.clear();
+        }
+      } else {
+        jerk_motion_.clear();
+        recent_motion_.push_back(v);
+      }
+      while (static_cast<int>(recent_motion_.size()) > options_.motion_reference_frames) {
+        recent_motion_.pop_front();
+      }
+    }
+  }
+  motion_image_ = obs.left_small.clone();
+  motion_frame_ = obs.left_frame;
+  have_motion_image_ = true;
+  return jerk;
+}
+
+void PairSelector::GuardBefore(int64_t left_frame) {
+  bool candidate_guarded = false;
+  for (Buffered& b : buffer_) {
+    if (b.left_frame < left_frame - options_.blur_guard_frames || !b.good) continue;
+    b.good = false;
+    ++stats_.guarded;
+    if (have_candidate_ && b.left_frame == best_candidate_.left_frame) candidate_guarded = true;
+  }
+  if (have_pending_ && pending_.left_frame >= left_frame - options_.blur_guard_frames) {
+    have_pending_ = false;
+  }
+  if (!candidate_guarded) return;
+  // Same rule as in Push: the sharpest good frame of the window, the earliest on ties.
+  have_candidate_ = false;
+  for (const Buffered& b : buffer_) {
+    if (b.window != window_id_ || !b.good || b.overlap < 0) continue;
+    if (!have_candidate_ || b.candidate.relative_sharpness > best_candidate_.relative_sharpness) {
+      have_candidate_ = true;
+      best_candidate_ = b.candidate;
+      best_candidate_overlap_ = b.overlap;
+    }
   }
 }
 
@@ -357,7 +492,20 @@ std::vector<Selection> PairSelector::Push(const FrameObservation& obs) {
   }
 
   Selection scores;
-  const FrameFlag flag = Classify(obs, &scores);
+  FrameFlag flag = Classify(obs, &scores);
+  const bool trackable = flag == FrameFlag::kOk || flag == FrameFlag::kBlurred;
+  if (trackable && UpdateMotion(obs) && flag == FrameFlag::kOk) {
+    flag = FrameFlag::kBlurred;
+    ++stats_.jerky;
+  }
+  if (flag == FrameFlag::kBlurred) {
+    GuardBefore(obs.left_frame);
+    have_blurred_ = true;
+    last_blurred_frame_ = obs.left_frame;
+  }
+  const bool guarded = flag == FrameFlag::kOk && have_blurred_ &&
+                       obs.left_frame - last_blurred_frame_ <= options_.blur_guard_frames;
+  if (guarded) ++stats_.guarded;
   UpdateStretches(obs.left_frame, flag);
   last_flag_ = flag;
   have_previous_ = true;
@@ -367,8 +515,7 @@ std::vector<Selection> PairSelector::Push(const FrameObservation& obs) {
   previous_left_ = obs.left_small.clone();
   previous_right_ = obs.right_small.clone();
 
-  const bool good = flag == FrameFlag::kOk;
-  const bool trackable = flag == FrameFlag::kOk || flag == FrameFlag::kBlurred;
+  const bool good = flag == FrameFlag::kOk && !guarded;
   Buffered entry;
   entry.left_frame = obs.left_frame;
   entry.time_s = obs.time_s;
@@ -408,9 +555,12 @@ std::vector<Selection> PairSelector::Push(const FrameObservation& obs) {
         window_open_ = true;
         window_frames_ = 0;
         have_candidate_ = false;
+        ++window_id_;
       }
       if (window_open_) {
         ++window_frames_;
+        buffer_.back().window = window_id_;
+        buffer_.back().overlap = overlap;
         if (overlap >= 0 && overlap < lower) {
           out = CloseWindow();
         } else {
@@ -426,19 +576,47 @@ std::vector<Selection> PairSelector::Push(const FrameObservation& obs) {
       }
     }
   }
-  // Entered above or before: this frame is selected if it is good.
-  if (state_ == State::kSelectNextGood && good && out.empty()) {
-    const bool after_loss = next_after_loss_ || (stats_.selected > 0 && overlap < 0);
-    out.push_back(Select(scores, overlap, after_loss));
-    next_after_loss_ = false;
-    state_ = State::kTracking;
-    SeedTracker(buffer_.back().left_small);
+  // Entered above or before: the next good frame is selected once blur_guard_frames more frames
+  // have come without a blurred one (GuardBefore drops it otherwise).
+  if (state_ == State::kSelectNextGood && out.empty()) {
+    if (!have_pending_ && good) {
+      have_pending_ = true;
+      pending_ = scores;
+      pending_overlap_ = overlap;
+      pending_after_loss_ = next_after_loss_ || (stats_.selected > 0 && overlap < 0);
+    }
+    if (have_pending_ && obs.left_frame - pending_.left_frame >= options_.blur_guard_frames) {
+      out = SelectPending();
+    }
+  }
+  return out;
+}
+
+std::vector<Selection> PairSelector::SelectPending() {
+  std::vector<Selection> out;
+  have_pending_ = false;
+  out.push_back(Select(pending_, pending_overlap_, pending_after_loss_));
+  next_after_loss_ = false;
+  state_ = State::kTracking;
+  tracker_active_ = false;
+  for (size_t i = 0; i < buffer_.size(); ++i) {
+    if (buffer_[i].left_frame == pending_.left_frame) {
+      ReseedFromBuffered(i);
+      break;
+    }
+  }
+  if (!tracker_active_) {
+    // Too little texture to track from it: the next good frame restarts.
+    ++stats_.tracking_losses;
+    state_ = State::kSelectNextGood;
+    next_after_loss_ = true;
   }
   return out;
 }
 
 std::vector<Selection> PairSelector::Finish() {
   std::vector<Selection> out;
+  if (state_ == State::kSelectNextGood && have_pending_) return SelectPending();
   if (state_ == State::kTracking && window_open_ && have_candidate_) {
     const Selection candidate = best_candidate_;
     out.push_back(Select(candidate, best_candidate_overlap_, false));

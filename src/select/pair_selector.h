@@ -76,6 +76,21 @@ struct SelectOptions {
   double ransac_threshold_px = 2.0;
   // Fewer tracked inlier corners than this: tracking is lost (overlap unknown).
   int min_tracked_points = 15;
+  // Motion cue for the blur that sharpness misses when noise or marine snow, not the floor, set
+  // it: a frame whose image velocity since the previous trackable frame departs from the median
+  // velocity of the recent frames by more than this (analysis pixels per second) is blurred,
+  // since blur length is image speed times exposure; <= 0 turns the cue off.
+  double max_motion_jerk_px_per_s = 36;
+  // Frames whose motion makes up that median...
+  int motion_reference_frames = 30;
+  // ...and how many of them it needs before the cue judges (a shake early in a dive).
+  int motion_min_reference_frames = 5;
+  // A motion fit with fewer RANSAC inliers than this fraction of the tracked corners gives no
+  // verdict: in turbid water corners on noise and drifting snow disagree and the fit is unsure.
+  double motion_min_inlier_fraction = 0.5;
+  // Frames within this many frames of a blurred one, either side, are not selected: a shake's
+  // first and last frames and its turning point move too little to be flagged themselves.
+  int blur_guard_frames = 3;
 
   Status Check() const;
   template <typename V>
@@ -99,6 +114,11 @@ struct SelectOptions {
     v("forward_backward_px", forward_backward_px);
     v("ransac_threshold_px", ransac_threshold_px);
     v("min_tracked_points", min_tracked_points);
+    v("max_motion_jerk_px_per_s", max_motion_jerk_px_per_s);
+    v("motion_reference_frames", motion_reference_frames);
+    v("motion_min_reference_frames", motion_min_reference_frames);
+    v("motion_min_inlier_fraction", motion_min_inlier_fraction);
+    v("blur_guard_frames", blur_guard_frames);
   }
 };
 
@@ -143,7 +163,9 @@ struct Selection {
 
 struct SelectStats {
   int64_t frames = 0, blurred = 0, black = 0, frozen = 0;
-  int64_t selected = 0;         // selections returned so far
+  int64_t jerky = 0;     // of the blurred frames, those flagged by the motion cue
+  int64_t guarded = 0;   // good frames not selectable for a blurred neighbour (blur_guard_frames)
+  int64_t selected = 0;  // selections returned so far
   int64_t tracking_losses = 0;  // times the overlap with the last selection became unknown
   // Runs of consecutive flagged frames (same flag), for reports.
   struct Stretch {
@@ -184,12 +206,19 @@ class PairSelector {
     bool trackable = false;  // neither black nor frozen
     Selection candidate;     // scores of the frame, valid when good
     bool good = false;
+    int64_t window = -1;  // id of the candidate window the frame was judged in; -1: none
+    double overlap = -1;  // its overlap with the last selection then
   };
   enum class State { kSelectNextGood, kTracking };
 
   FrameFlag Classify(const FrameObservation& observation, Selection* scores);
   void UpdateLevel(double* level, double sharpness, double dt_s, bool blurred) const;
   void UpdateStretches(int64_t left_frame, FrameFlag flag);
+  // Feeds a trackable frame to the motion cue; true when its motion is a jerk.
+  bool UpdateMotion(const FrameObservation& observation);
+  // A frame was flagged blurred: buffered frames within blur_guard_frames before it are no
+  // longer good, and the window's candidate is picked again without them.
+  void GuardBefore(int64_t left_frame);
   // Seeds corners on `image` (the new reference) and resets the tracked point sets.
   bool SeedTracker(const cv::Mat& image);
   // Tracks the point sets from the last tracked image into `image`; false when lost.
@@ -200,6 +229,8 @@ class PairSelector {
   void ReseedFromBuffered(size_t index);
   Selection Select(const Selection& candidate, double overlap, bool after_loss);
   std::vector<Selection> CloseWindow();
+  // Selects the pending next good frame and seeds the tracker on it.
+  std::vector<Selection> SelectPending();
 
   SelectOptions options_;
   SelectStats stats_;
@@ -217,7 +248,12 @@ class PairSelector {
 
   State state_ = State::kSelectNextGood;
   bool next_after_loss_ = false;  // the next kSelectNextGood selection follows a tracking loss
-  bool tracker_active_ = false;   // a reference is being tracked (none yet, or lost)
+  // kSelectNextGood: the good frame to select once blur_guard_frames frames have passed.
+  bool have_pending_ = false;
+  Selection pending_;
+  double pending_overlap_ = -1;
+  bool pending_after_loss_ = false;
+  bool tracker_active_ = false;  // a reference is being tracked (none yet, or lost)
   // Tracker: corners on the reference image and where they are in the last tracked image.
   cv::Mat tracked_image_;
   std::vector<cv::Mat> tracked_pyramid_;  // of tracked_image_, reused by the next frame
@@ -228,6 +264,21 @@ class PairSelector {
   bool have_candidate_ = false;
   Selection best_candidate_;
   double best_candidate_overlap_ = 0;
+
+  int64_t window_id_ = 0;  // incremented when a window opens
+
+  // Motion cue: the last trackable left image and the recent frame-to-frame motions.
+  bool have_motion_image_ = false;
+  cv::Mat motion_image_;
+  int64_t motion_frame_ = 0;
+  // First trackable frame: the mean frame interval since it converts the threshold to pixels.
+  bool have_motion_start_ = false;
+  int64_t motion_start_frame_ = 0;
+  double motion_start_time_s_ = 0;
+  std::deque<cv::Point2d> recent_motion_;  // the reference
+  std::deque<cv::Point2d> jerk_motion_;    // the current run of jerky motions
+  bool have_blurred_ = false;
+  int64_t last_blurred_frame_ = 0;
 
   std::deque<Buffered> buffer_;
 };

@@ -5,6 +5,7 @@
 //   parallel to the image planes of a rectified rig, 160x120, 75 frames, right offset 3.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -343,6 +344,55 @@ TEST_F(RunCliTest, SynthDiveAudioGivesTheRenderedOffsetExactly) {
     EXPECT_EQ(sync["method"], "audio") << sync;
     EXPECT_EQ(sync["offset_frames"], offset) << sync;
     EXPECT_GE(sync["confidence"].get<double>(), 0.3) << sync;
+  }
+}
+
+// Column `column` of a CSV file's rows (after the header), as integers.
+std::vector<int64_t> CsvIntColumn(const fs::path& csv, const std::string& column) {
+  std::istringstream in(Slurp(csv));
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> header;
+  std::istringstream h(line);
+  for (std::string cell; std::getline(h, cell, ',');) header.push_back(cell);
+  const auto at = std::find(header.begin(), header.end(), column);
+  EXPECT_NE(at, header.end()) << csv << " has no column " << column;
+  if (at == header.end()) return {};
+  const size_t index = static_cast<size_t>(at - header.begin());
+  std::vector<int64_t> out;
+  while (std::getline(in, line)) {
+    std::istringstream r(line);
+    std::string cell;
+    for (size_t i = 0; i <= index && std::getline(r, cell, ','); ++i) {
+    }
+    out.push_back(std::stoll(cell));
+  }
+  return out;
+}
+
+// A rendered turbid dive: noise and marine snow, not the floor, set the Laplacian sharpness,
+// which then no longer tells its two shake stretches from sharp frames (the selection took 2 of
+// 13 pairs from them before the motion cue, docs/select.md). No selected pair may lie on one of
+// the renderer's blurred instants.
+TEST_F(RunCliTest, TurbidSynthDiveSelectsNoPairOnABlurredInstant) {
+  const fs::path dive = Out("turbid_dive");
+  const testing::CommandResult s = RunReefmesh(
+      "synth --preset turbid --seed 21 --duration 5 --set camera.width=320 --set "
+      "camera.height=180 --out " +
+      dive.string());
+  ASSERT_EQ(s.code, 0) << s.output;
+  const fs::path out = Out("turbid_extract");
+  const testing::CommandResult r =
+      RunReefmesh("extract --left " + (dive / "left.mp4").string() + " --right " +
+                  (dive / "right.mp4").string() + " --calib " + (dive / "calib.yaml").string() +
+                  " --out " + out.string() + " --threads 2");
+  ASSERT_EQ(r.code, 0) << r.output;
+  const std::vector<int64_t> blurred = CsvIntColumn(dive / "blur_frames.csv", "left_frame");
+  const std::vector<int64_t> selected = CsvIntColumn(out / "pairs.csv", "left_frame");
+  ASSERT_GE(blurred.size(), 16u);
+  EXPECT_GE(selected.size(), 8u);
+  for (const int64_t frame : selected) {
+    EXPECT_EQ(std::count(blurred.begin(), blurred.end(), frame), 0) << "pair at frame " << frame;
   }
 }
 

@@ -54,7 +54,7 @@ TEST(SelectOptions, DefaultsPassAndBadValuesAreNamed) {
 
 TEST(SelectOptions, VisitListsEveryKeyAndEnumByName) {
   const auto keys = OptionKeys(SelectOptions());
-  EXPECT_EQ(keys.size(), 19u);
+  EXPECT_EQ(keys.size(), 24u);
   const nlohmann::json j = OptionsToJson(SelectOptions());
   EXPECT_EQ(j["motion_model"], "similarity");
   EXPECT_EQ(EnumToString(FrameFlag::kFrozen), "frozen");
@@ -200,14 +200,55 @@ TEST(PairSelector, NeverSelectsBlurredFramesAndReportsStretches) {
   EXPECT_EQ(r.stats.stretches[1].first_frame, 70);
   EXPECT_EQ(r.stats.stretches[1].last_frame, 84);
   EXPECT_EQ(r.stats.stretches[1].flag, FrameFlag::kBlurred);
-  // The stretch covers the whole first window: the next good frame (30) is taken, its
-  // overlap measured through the blurred frames.
+  // The stretch covers the whole first window: the next good frame past the guard (30 + 3) is
+  // taken, its overlap measured through the blurred frames.
   ASSERT_GE(r.selections.size(), 2u);
-  EXPECT_EQ(r.selections[1].left_frame, 30);
+  const int next_good = 30 + o.blur_guard_frames;
+  EXPECT_EQ(r.selections[1].left_frame, next_good);
+  EXPECT_EQ(r.stats.jerky, 0);
   EXPECT_FALSE(r.selections[1].after_tracking_loss);
-  EXPECT_NEAR(r.selections[1].overlap_prev, seq.TrueOverlap(0, 30), 0.03);
+  EXPECT_NEAR(r.selections[1].overlap_prev, seq.TrueOverlap(0, next_good), 0.03);
   EXPECT_LT(r.selections[1].overlap_prev, o.target_overlap - o.window_overlap_margin);
   ExpectSelectionsRecent(r, o);
+}
+
+// A shake without visible blur (as in noisy, snowy water, where sharpness does not drop): a
+// sin^2 bump of the camera position whose image speed peaks at 4 px per frame on top of the
+// steady 6. The motion cue flags its fast frames, the guard keeps the slow ones at its ends and
+// turning point out of the selection, and nothing else is flagged.
+TEST(PairSelector, ShakeIsFlaggedByMotionAndNoFrameNearItIsSelected) {
+  SequenceSpec spec = Spec(140);
+  const int first = 50, count = 12;
+  const double peak_px_per_frame = 4;
+  const double amplitude = peak_px_per_frame * count / M_PI;
+  for (int f = first; f < first + count; ++f) {
+    const double s = std::sin(M_PI * (f - first + 0.5) / count);
+    spec.shake_px[f] = {0.6 * amplitude * s * s, 0.8 * amplitude * s * s};
+  }
+  SlidingSequence seq(spec);
+  const SelectOptions o;
+  const RunResult r = RunSelector(seq, o);
+  EXPECT_GE(r.stats.jerky, 6);
+  EXPECT_EQ(r.stats.jerky, r.stats.blurred);
+  for (int f = 0; f < spec.frames; ++f) {
+    if (f < first || f >= first + count) {
+      EXPECT_NE(r.flags[f], FrameFlag::kBlurred) << "frame " << f;
+    }
+  }
+  ASSERT_GE(r.selections.size(), 6u);
+  for (const Selection& s : r.selections) {
+    EXPECT_FALSE(s.left_frame >= first && s.left_frame < first + count) << s.left_frame;
+  }
+  ExpectSelectionsRecent(r, o);
+
+  // Without the cue the shake goes unnoticed and a pair is selected in it.
+  SelectOptions off = o;
+  off.max_motion_jerk_px_per_s = 0;
+  const RunResult r_off = RunSelector(seq, off);
+  EXPECT_EQ(r_off.stats.blurred, 0);
+  EXPECT_TRUE(std::any_of(
+      r_off.selections.begin(), r_off.selections.end(),
+      [&](const Selection& s) { return s.left_frame >= first && s.left_frame < first + count; }));
 }
 
 TEST(PairSelector, BlackAndFrozenFramesAreNeverSelected) {

@@ -3,7 +3,8 @@
 // that slides along x with sinusoidal lateral, yaw and altitude (scale) wander, so the true
 // frame-to-frame transform, hence the true overlap, is known exactly. The right image is the
 // same crop shifted by a baseline. Per-frame degradations: Gaussian blur, haze (contrast
-// towards mid grey), black frames, frozen frames (the previous frame repeated).
+// towards mid grey), black frames, frozen frames (the previous frame repeated), shakes (an extra
+// camera displacement, without blur).
 
 #include <cmath>
 #include <cstdint>
@@ -30,6 +31,7 @@ struct SequenceSpec {
   // Per-frame degradations (frame index -> value).
   std::map<int, double> blur_left_sigma, blur_right_sigma;
   std::map<int, double> contrast;                  // 1 = clear water; missing = 1
+  std::map<int, cv::Point2d> shake_px;             // extra camera displacement (a jerk)
   std::vector<std::pair<int, int>> black, frozen;  // inclusive frame ranges
 };
 
@@ -73,12 +75,14 @@ class SlidingSequence {
     const double s = 1 + spec_.scale_amplitude * std::sin(2 * M_PI * 0.09 * t + 1);
     const double cx = 1.5 * spec_.size.width + spec_.speed_px * f;
     const double cy = world_.rows / 2.0 + spec_.lateral_px * std::sin(2 * M_PI * 0.2 * t);
+    const auto shake = spec_.shake_px.find(f);
+    const cv::Point2d jerk = shake == spec_.shake_px.end() ? cv::Point2d() : shake->second;
     const double c = std::cos(theta) * s, sn = std::sin(theta) * s;
     const double hx = spec_.size.width / 2.0, hy = spec_.size.height / 2.0;
     // world = centre + s R (p - half + offset)
     const double ox = -hx + offset_px, oy = -hy;
-    return cv::Matx33d(c, -sn, cx + c * ox - sn * oy,  //
-                       sn, c, cy + sn * ox + c * oy,   //
+    return cv::Matx33d(c, -sn, cx + jerk.x + c * ox - sn * oy,  //
+                       sn, c, cy + jerk.y + sn * ox + c * oy,   //
                        0, 0, 1);
   }
 
