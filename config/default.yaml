@@ -485,6 +485,11 @@ map:
     # A guided match's descriptor distance must be at most this quantile of the seed inliers'
     # distances, in [0, 1] (the ratio test cannot judge a keypoint with a single candidate).
     guided_distance_quantile: 1
+    # When no pose is found, the matching is tried once more guided by the pose predicted at
+    # constant velocity from the two newest pairs, comparing each keypoint with the landmarks
+    # projected within this radius, pixels: in turbid water the strongest keypoints are mostly marine snow,
+    # so neither the seed nor all-against-all matching finds the floor. 0 turns it off.
+    fallback_radius_px: 40
   # Landmarks triangulated from two consecutive left images.
   two_view:
     # Triangulate depthless keypoints matched between the newest two pairs' left images.

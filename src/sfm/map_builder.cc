@@ -291,6 +291,7 @@ Status RegistrationOptions::Check() const {
   return FirstError(
       {CheckAtLeast("window_pairs", window_pairs, 1), CheckRange("ratio", ratio, 0.0, 1.0),
        CheckAtLeast("min_points", min_points, 4), CheckAtLeast("min_inliers", min_inliers, 4),
+       CheckRange("fallback_radius_px", fallback_radius_px, 0.0, 10000.0),
        CheckAtLeast("max_skipped_pairs", max_skipped_pairs, 0),
        CheckPositive("ransac_threshold_px", ransac_threshold_px),
        CheckAtLeast("ransac_iterations", ransac_iterations, 1),
@@ -541,7 +542,44 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
   result->landmark_matches = static_cast<int>(object.size());
   result->guided = guided;
   inliers = cv::Mat();
-  if (!SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers)) {
+  bool solved = SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers);
+  if (!solved && o.fallback_radius_px > 0) {
+    // Constant velocity: the newest pair's pose moved on by the motion between the two newest
+    // pairs, scaled to the frames elapsed; the newest pose alone when the window holds one pair.
+    const std::vector<MapPair>& segment_pairs = segments_.back().pairs;
+    const Window::Pair& last = w.pairs.back();
+    Eigen::Isometry3d predicted = WorldFromCamFromParams(last.cam_from_world);
+    if (w.pairs.size() >= 2) {
+      const Window::Pair& before = w.pairs[w.pairs.size() - 2];
+      const int64_t frame_last = segment_pairs[last.slot].left_frame;
+      const int64_t frame_before = segment_pairs[before.slot].left_frame;
+      if (frame_last > frame_before) {
+        const double f = static_cast<double>(pair.left_frame - frame_last) /
+                         static_cast<double>(frame_last - frame_before);
+        const Eigen::Isometry3d step =
+            WorldFromCamFromParams(before.cam_from_world).inverse() * predicted;
+        const Eigen::AngleAxisd turn(step.linear());
+        Eigen::Isometry3d scaled = Eigen::Isometry3d::Identity();
+        scaled.linear() = Eigen::AngleAxisd(turn.angle() * f, turn.axis()).toRotationMatrix();
+        scaled.translation() = step.translation() * f;
+        predicted = predicted * scaled;
+      }
+    }
+    const PoseParams predicted_pose = ParamsFromWorldFromCam(predicted);
+    rvec = (cv::Mat_<double>(3, 1) << predicted_pose[0], predicted_pose[1], predicted_pose[2]);
+    tvec = (cv::Mat_<double>(3, 1) << predicted_pose[3], predicted_pose[4], predicted_pose[5]);
+    take(GuidedLandmarkMatches(pair.keypoints_px, pair.keypoint_descriptors, landmarks, train, norm,
+                               rvec, tvec, k, dist, cv::Size(c.image_width, c.image_height),
+                               o.fallback_radius_px, o.ratio,
+                               std::numeric_limits<double>::infinity()));
+    inliers = cv::Mat();
+    solved = SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers);
+    if (solved) {
+      result->landmark_matches = static_cast<int>(object.size());
+      result->guided = true;
+    }
+  }
+  if (!solved) {
     result->inliers = inliers.rows;
     return false;
   }

@@ -66,6 +66,11 @@ struct RegistrationOptions {
   // A guided match's descriptor distance must be at most this quantile of the seed inliers'
   // distances, in [0, 1] (the ratio test cannot judge a keypoint with a single candidate).
   double guided_distance_quantile = 1.0;
+  // When no pose is found, the matching is tried once more guided by the pose predicted at
+  // constant velocity from the two newest pairs, comparing each keypoint with the landmarks
+  // projected within this radius, pixels: in turbid water the strongest keypoints are mostly marine
+  // snow, so neither the seed nor all-against-all matching finds the floor. 0 turns it off.
+  double fallback_radius_px = 40;
 
   Status Check() const;
   template <typename V>
@@ -83,6 +88,7 @@ struct RegistrationOptions {
     v("guided_seed_keypoints", guided_seed_keypoints);
     v("guided_radius_px", guided_radius_px);
     v("guided_distance_quantile", guided_distance_quantile);
+    v("fallback_radius_px", fallback_radius_px);
   }
 };
 

@@ -513,6 +513,77 @@ TEST_F(MapBuilderTest, OneMoreUnregisterablePairThanMaySkipStartsANewSegment) {
   EXPECT_EQ(run.builder->segment(0).pairs.size(), 2u);
 }
 
+// Marine snow, as registration meets it: every keypoint of the pair gets a twin at a random place
+// in the image with the same descriptor (plus noise), a stronger response and no depth, ahead of
+// it in keypoint order. The seed (strongest keypoints) then holds only snow, and the exhaustive
+// search pairs each landmark with its snow twin first: no pose. The fallback, guided by the pose
+// predicted at constant velocity, only compares keypoints near each landmark's predicted position.
+void AddSnow(Observation* o, int image_width, int image_height) {
+  PairObservation& pair = o->pair;
+  const int n = static_cast<int>(pair.keypoints_px.size());
+  std::vector<cv::Point2f> px;
+  std::vector<float> response;
+  std::vector<cv::Vec3b> colors;
+  std::vector<int> truth;
+  cv::Mat noise(n, pair.keypoint_descriptors.cols, CV_32F);
+  cv::RNG rng(7 + static_cast<uint64_t>(pair.pair_index));
+  rng.fill(noise, cv::RNG::NORMAL, 0.0, 0.01);
+  for (int i = 0; i < n; ++i) {
+    px.emplace_back(rng.uniform(2.0f, image_width - 3.0f), rng.uniform(2.0f, image_height - 3.0f));
+    response.push_back(1.0f);  // brighter than any floor keypoint (0.01-0.1)
+    colors.emplace_back(255, 255, 255);
+    truth.push_back(o->scene_point_of_keypoint[i]);
+  }
+  cv::Mat descriptors;
+  cv::vconcat(pair.keypoint_descriptors + noise, pair.keypoint_descriptors, descriptors);
+  pair.keypoint_descriptors = descriptors;
+  px.insert(px.end(), pair.keypoints_px.begin(), pair.keypoints_px.end());
+  pair.keypoints_px = px;
+  response.insert(response.end(), pair.keypoint_response.begin(), pair.keypoint_response.end());
+  pair.keypoint_response = response;
+  colors.insert(colors.end(), pair.keypoint_colors.begin(), pair.keypoint_colors.end());
+  pair.keypoint_colors = colors;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::vector<cv::Vec3f> depth(n, cv::Vec3f(nan, nan, nan));
+  depth.insert(depth.end(), pair.keypoint_in_left.begin(), pair.keypoint_in_left.end());
+  pair.keypoint_in_left = depth;
+  for (int& kp : pair.point_keypoint) kp += n;
+  truth.insert(truth.end(), o->scene_point_of_keypoint.begin(), o->scene_point_of_keypoint.end());
+  o->scene_point_of_keypoint = truth;
+}
+
+TEST_F(MapBuilderTest, SnowTwinsDefeatMatchingUnlessTheFallbackSearchesNearThePrediction) {
+  std::vector<Observation> obs;
+  // Snow from pair 2 on: the velocity comes from the two pairs before.
+  for (int k = 0; k < 6; ++k) {
+    obs.push_back(Observe(rig_, scene_, k, 0.3));
+    if (k > 1) {
+      AddSnow(&obs.back(), rig_.calibration().image_width, rig_.calibration().image_height);
+    }
+  }
+  MapOptions off;
+  off.registration.fallback_radius_px = 0;
+  const MapRun without = Feed(rig_, obs, off);
+  EXPECT_EQ(without.results[1].status, RegistrationStatus::kRegistered);
+  EXPECT_EQ(without.results[2].status, RegistrationStatus::kSkipped);
+  EXPECT_EQ(without.results[3].status, RegistrationStatus::kSkipped);
+  EXPECT_EQ(without.results[4].status, RegistrationStatus::kLost);
+
+  // Pairs 0.3 m apart at about 2 m (about 110 px of image motion): the constant-velocity
+  // prediction is off by the small wander only.
+  MapOptions on;
+  on.registration.fallback_radius_px = 40;
+  const MapRun with = Feed(rig_, obs, on);
+  ASSERT_EQ(with.builder->num_segments(), 1);
+  for (size_t k = 2; k < obs.size(); ++k) {
+    EXPECT_EQ(with.results[k].status, RegistrationStatus::kRegistered) << "pair " << k;
+    EXPECT_TRUE(with.results[k].guided) << "pair " << k;
+    EXPECT_GT(with.results[k].inliers, 300) << "pair " << k;
+  }
+  ASSERT_EQ(with.builder->segment(0).pairs.size(), obs.size());
+  EXPECT_LT(PoseErrorsOf(with.builder->segment(0), scene_).worst_position_m, 0.002);
+}
+
 TEST_F(MapBuilderTest, PairWithTooFewPointsIsNotInTheMap) {
   std::vector<Observation> obs;
   for (int k = 0; k < 3; ++k) obs.push_back(Observe(rig_, scene_, k, 0.0));
