@@ -445,6 +445,22 @@ Selection PairSelector::Select(const Selection& candidate, double overlap, bool 
   return s;
 }
 
+void PairSelector::TrackFrom(int64_t left_frame) {
+  state_ = State::kTracking;
+  for (size_t i = 0; i < buffer_.size(); ++i) {
+    if (buffer_[i].left_frame == left_frame) {
+      ReseedFromBuffered(i);
+      break;
+    }
+  }
+  if (!tracker_active_) {
+    // Too little texture to track from it: the next good frame restarts.
+    ++stats_.tracking_losses;
+    state_ = State::kSelectNextGood;
+    next_after_loss_ = true;
+  }
+}
+
 std::vector<Selection> PairSelector::CloseWindow() {
   std::vector<Selection> out;
   window_open_ = false;
@@ -456,18 +472,7 @@ std::vector<Selection> PairSelector::CloseWindow() {
   }
   const Selection candidate = best_candidate_;
   out.push_back(Select(candidate, best_candidate_overlap_, false));
-  state_ = State::kTracking;
-  for (size_t i = 0; i < buffer_.size(); ++i) {
-    if (buffer_[i].left_frame == candidate.left_frame) {
-      ReseedFromBuffered(i);
-      break;
-    }
-  }
-  if (!tracker_active_) {
-    ++stats_.tracking_losses;
-    state_ = State::kSelectNextGood;
-    next_after_loss_ = true;
-  }
+  TrackFrom(candidate.left_frame);
   return out;
 }
 
@@ -597,20 +602,7 @@ std::vector<Selection> PairSelector::SelectPending() {
   have_pending_ = false;
   out.push_back(Select(pending_, pending_overlap_, pending_after_loss_));
   next_after_loss_ = false;
-  state_ = State::kTracking;
-  tracker_active_ = false;
-  for (size_t i = 0; i < buffer_.size(); ++i) {
-    if (buffer_[i].left_frame == pending_.left_frame) {
-      ReseedFromBuffered(i);
-      break;
-    }
-  }
-  if (!tracker_active_) {
-    // Too little texture to track from it: the next good frame restarts.
-    ++stats_.tracking_losses;
-    state_ = State::kSelectNextGood;
-    next_after_loss_ = true;
-  }
+  TrackFrom(pending_.left_frame);
   return out;
 }
 

@@ -229,6 +229,8 @@ class PairSelector {
   void ReseedFromBuffered(size_t index);
   Selection Select(const Selection& candidate, double overlap, bool after_loss);
   std::vector<Selection> CloseWindow();
+  // Tracks from the selected buffered frame on (a tracking loss when it has too few corners).
+  void TrackFrom(int64_t left_frame);
   // Selects the pending next good frame and seeds the tracker on it.
   std::vector<Selection> SelectPending();
 
