@@ -441,6 +441,29 @@ void MapBuilder::StartSegment(const PairObservation& pair) {
               std::vector<int64_t>(pair.keypoints_px.size(), -1), nullptr);
 }
 
+Eigen::Isometry3d MapBuilder::PredictWorldFromLeft(int64_t left_frame) const {
+  // Constant velocity: the newest pair's pose moved on by the motion between the two newest
+  // pairs, scaled to the frames elapsed; the newest pose alone when the window holds one pair.
+  const Window& w = *window_;
+  const std::vector<MapPair>& segment_pairs = segments_.back().pairs;
+  const Window::Pair& last = w.pairs.back();
+  Eigen::Isometry3d predicted = WorldFromCamFromParams(last.cam_from_world);
+  if (w.pairs.size() < 2) return predicted;
+  const Window::Pair& before = w.pairs[w.pairs.size() - 2];
+  const int64_t frame_last = segment_pairs[last.slot].left_frame;
+  const int64_t frame_before = segment_pairs[before.slot].left_frame;
+  if (frame_last <= frame_before) return predicted;
+  const double f =
+      static_cast<double>(left_frame - frame_last) / static_cast<double>(frame_last - frame_before);
+  const Eigen::Isometry3d step =
+      WorldFromCamFromParams(before.cam_from_world).inverse() * predicted;
+  const Eigen::AngleAxisd turn(step.linear());
+  Eigen::Isometry3d scaled = Eigen::Isometry3d::Identity();
+  scaled.linear() = Eigen::AngleAxisd(turn.angle() * f, turn.axis()).toRotationMatrix();
+  scaled.translation() = step.translation() * f;
+  return predicted * scaled;
+}
+
 bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_from_left,
                           std::vector<int64_t>* landmark_of_keypoint, PairRegistration* result) {
   Window& w = *window_;
@@ -544,27 +567,7 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
   inliers = cv::Mat();
   bool solved = SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers);
   if (!solved && o.fallback_radius_px > 0) {
-    // Constant velocity: the newest pair's pose moved on by the motion between the two newest
-    // pairs, scaled to the frames elapsed; the newest pose alone when the window holds one pair.
-    const std::vector<MapPair>& segment_pairs = segments_.back().pairs;
-    const Window::Pair& last = w.pairs.back();
-    Eigen::Isometry3d predicted = WorldFromCamFromParams(last.cam_from_world);
-    if (w.pairs.size() >= 2) {
-      const Window::Pair& before = w.pairs[w.pairs.size() - 2];
-      const int64_t frame_last = segment_pairs[last.slot].left_frame;
-      const int64_t frame_before = segment_pairs[before.slot].left_frame;
-      if (frame_last > frame_before) {
-        const double f = static_cast<double>(pair.left_frame - frame_last) /
-                         static_cast<double>(frame_last - frame_before);
-        const Eigen::Isometry3d step =
-            WorldFromCamFromParams(before.cam_from_world).inverse() * predicted;
-        const Eigen::AngleAxisd turn(step.linear());
-        Eigen::Isometry3d scaled = Eigen::Isometry3d::Identity();
-        scaled.linear() = Eigen::AngleAxisd(turn.angle() * f, turn.axis()).toRotationMatrix();
-        scaled.translation() = step.translation() * f;
-        predicted = predicted * scaled;
-      }
-    }
+    const Eigen::Isometry3d predicted = PredictWorldFromLeft(pair.left_frame);
     const PoseParams predicted_pose = ParamsFromWorldFromCam(predicted);
     rvec = (cv::Mat_<double>(3, 1) << predicted_pose[0], predicted_pose[1], predicted_pose[2]);
     tvec = (cv::Mat_<double>(3, 1) << predicted_pose[3], predicted_pose[4], predicted_pose[5]);

@@ -272,6 +272,8 @@ class MapBuilder {
  private:
   struct Window;
   void StartSegment(const PairObservation& pair);
+  // Left camera pose expected for a pair at `left_frame`, from the window's two newest pairs.
+  Eigen::Isometry3d PredictWorldFromLeft(int64_t left_frame) const;
   bool Register(const PairObservation& pair, Eigen::Isometry3d* world_from_left,
                 std::vector<int64_t>* landmark_of_keypoint, PairRegistration* result);
   void AddToWindow(const PairObservation& pair, const Eigen::Isometry3d& world_from_left,
