@@ -6,6 +6,7 @@
 // unsplit run, two segment runs (0:3 and 3: with 2 s overlap, started as two processes at once:
 // they share nothing), merge, and eval of the unsplit and the merged outputs.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <Eigen/Geometry>
 #include <filesystem>
@@ -28,7 +29,8 @@ constexpr double kSplitS = 3.0, kOverlapS = 2.0;
 class SegmentsCliTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new fs::path(fs::path(::testing::TempDir()) / "segments_cli");
+    dir_ =
+        new fs::path(fs::path(::testing::TempDir()) / ("segments_cli_" + std::to_string(getpid())));
     fs::remove_all(*dir_);
     fs::create_directories(*dir_);
     std::ofstream(*dir_ / "test.yaml") << "select:\n  target_overlap: 0.85\n";
