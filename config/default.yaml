@@ -224,6 +224,46 @@ filters:
   # Disparity-gradient limit |d_i - d_j| / |p_i - p_j| of agreeing neighbours (> 0).
   max_disparity_gradient: 0.3
 
+# Match propagation (calibrated pairs with sub-pixel refinement): corners of the rectified left
+# image between the filtered matches take the disparity their nearest matches agree on and are
+# located in the right image by the sub-pixel stage's ZNCC search and refinement. In haze it
+# adds the points descriptors cannot match (docs/pair.md). `reefmesh run` leaves them out of
+# registration (no descriptor) and fuses them with the dense points.
+propagation:
+  # Add propagated corner matches.
+  enabled: true
+  # Find and match the corners on the enhanced images the features were found on, instead of the
+  # images filters.subpixel refines on.
+  on_enhanced: true
+  # Most corners taken from the rectified left image (strongest first).
+  max_corners: 6000
+  # Corner quality relative to the strongest corner (cv::goodFeaturesToTrack qualityLevel).
+  corner_quality: 0.01
+  # Least distance between corners, and from a corner to a match, pixels.
+  min_distance_px: 4
+  # Nearest matches that predict a corner's disparity (>= 3).
+  seed_count: 6
+  # Farthest match used, pixels.
+  max_seed_distance_px: 40
+  # Largest residual of those matches from the disparity plane fitted to them, pixels; more (a
+  # depth edge, a wrong match): the corner is skipped.
+  max_seed_residual_px: 1
+  # Steepest disparity plane accepted, |disparity change per pixel| along x and y: steeper is a
+  # depth edge between the matches, not a floor.
+  max_disparity_gradient: 0.3
+  # Whole-pixel search either side of the predicted disparity (>= 1).
+  search_radius_px: 2
+  # Growing rounds: corners matched in one round predict others in the next (>= 1).
+  rounds: 3
+  # Lowest ZNCC at the refined disparity, in [-1, 1]: stricter than filters.subpixel.min_zncc,
+  # since no descriptor vouches for the match.
+  min_zncc: 0.9
+  # Largest distance of the refined disparity from the prediction, pixels.
+  max_prediction_error_px: 0.5
+  # Left-right check: the right point refined back against the left image must land within this
+  # of the left point, pixels (< 0: no check).
+  max_left_right_difference_px: 0.5
+
 # Stereo rectification and point undistortion.
 rectification:
   # cv::stereoRectify free scaling: 0 keeps only valid pixels, 1 keeps every source pixel, -1 is

@@ -50,6 +50,30 @@ nlohmann::json PairStatsJson(const PairResult& r) {
                   {"outlier_rule_mu", r.outlier_rule.mu},
                   {"after_filters", r.filters.num_kept()},
                   {"stages", stages}};
+  if (!r.filters.subpixel.empty()) {
+    // Why the sub-pixel stage dropped what it dropped: on hazy pairs it is the stage that loses
+    // most, and the reasons call for different options.
+    nlohmann::json subpixel = nlohmann::json::object();
+    for (const auto& entry : EnumNames(SubpixelStatus{})) {
+      if (entry.value == SubpixelStatus::kRefined) continue;
+      int n = 0;
+      for (size_t i = 0; i < r.filters.subpixel.size(); ++i) {
+        n += r.filters.status[i] == MatchStatus::kSubpixel &&
+             r.filters.subpixel[i].status == entry.value;
+      }
+      subpixel[entry.name] = n;
+    }
+    j["matches"]["subpixel_dropped"] = subpixel;
+  }
+  nlohmann::json rejected = nlohmann::json::object();
+  for (const auto& entry : EnumNames(SubpixelStatus{})) {
+    rejected[entry.value == SubpixelStatus::kRefined ? "off_prediction" : entry.name] =
+        r.propagation.rejected[static_cast<size_t>(entry.value)];
+  }
+  j["propagation"] = {{"corners", r.propagation.corners},
+                      {"predicted", r.propagation.predicted},
+                      {"rejected", rejected},
+                      {"matches", r.propagation.matches.size()}};
   nlohmann::json by_status = nlohmann::json::object();
   std::vector<double> errors;
   for (const auto& entry : EnumNames(PointStatus{})) {
@@ -73,8 +97,9 @@ nlohmann::json PairStatsJson(const PairResult& r) {
                {"dropped_steep", r.mesh.dropped_steep}};
   const PairTimings& t = r.timings;
   j["time_ms"] = {
-      {"enhance", t.enhance_ms}, {"detect", t.detect_ms},           {"match", t.match_ms},
-      {"filter", t.filter_ms},   {"triangulate", t.triangulate_ms}, {"mesh", t.mesh_ms}};
+      {"enhance", t.enhance_ms}, {"detect", t.detect_ms},       {"match", t.match_ms},
+      {"filter", t.filter_ms},   {"propagate", t.propagate_ms}, {"triangulate", t.triangulate_ms},
+      {"mesh", t.mesh_ms}};
   return j;
 }
 
@@ -89,7 +114,7 @@ cv::Mat DrawPairMatches(const cv::Mat& left, const cv::Mat& right, const PairRes
   } else {
     for (size_t i = 0; i < r.triangulated_match.size(); ++i) {
       if (r.triangulation.points[i].status == PointStatus::kValid)
-        kept[r.triangulated_match[i]] = true;
+        if (r.triangulated_match[i] >= 0) kept[r.triangulated_match[i]] = true;
     }
   }
   const cv::Point2f offset(static_cast<float>(l.cols), 0.f);

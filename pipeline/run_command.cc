@@ -115,7 +115,8 @@ PairObservation ObservationFor(const StereoPairItem& item, const PairResult& r) 
   obs.left_time_s = item.left_time_s;
   for (size_t i = 0; i < r.triangulation.points.size(); ++i) {
     const TriangulatedPoint& p = r.triangulation.points[i];
-    if (p.status != PointStatus::kValid) continue;
+    // Registration needs each point's descriptor, which propagated points lack.
+    if (p.status != PointStatus::kValid || r.triangulated_match[i] < 0) continue;
     obs.left_px.push_back(r.left_px[i]);
     obs.right_px.push_back(r.right_px[i]);
     obs.point_in_left.push_back(p.point_in_left);
@@ -209,6 +210,14 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib,
     }
     o.dense_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  }
+  // Propagated points have no descriptor for registration; they join the fusion like dense ones
+  // (six map dives: median 4.69 -> 4.66 mm, docs/pair.md).
+  for (size_t i = 0; i < r.triangulation.points.size(); ++i) {
+    const TriangulatedPoint& p = r.triangulation.points[i];
+    if (p.status != PointStatus::kValid || r.triangulated_match[i] >= 0) continue;
+    o.observation.dense_in_left.push_back(cv::Vec3f(p.point_in_left));
+    o.observation.dense_colors.push_back(r.colors[i]);
   }
   o.row["dense_points"] = o.observation.dense_in_left.size();
   return o;

@@ -402,7 +402,7 @@ std::array<StudyRow, 3> RunCell(const LoadedPair& p, const cv::Mat& left_enh,
   const bool on_enhanced = options.filters.subpixel.on_enhanced;
   const PairResult r = ReconstructFromFeatures(
       p.left, p.right, on_enhanced ? left_enh : p.left_gray, on_enhanced ? right_enh : p.right_gray,
-      std::move(lf), std::move(rf), calib, options);
+      std::move(lf), std::move(rf), calib, options, nullptr, left_enh, right_enh);
   for (StudyRow& row : rows) {
     row.keypoints_left = static_cast<int>(r.left.keypoints.size());
     row.keypoints_right = static_cast<int>(r.right.keypoints.size());

@@ -56,6 +56,7 @@ Status PairOptions::Check() const {
       {"match.", match.Check()},
       {"outlier_rule.", outlier_rule.Check()},
       {"filters.", filters.Check()},
+      {"propagation.", propagation.Check()},
       {"rectification.", rectification.Check()},
       {"triangulate.", triangulate.Check()},
       {"mesh.", mesh.Check()},
@@ -112,9 +113,10 @@ PairResult ReconstructPairOnce(const cv::Mat& left, const cv::Mat& right,
   const double detect_ms = t_detect.ElapsedMs();
 
   const bool on_enhanced = options.filters.subpixel.on_enhanced;
-  PairResult r = ReconstructFromFeatures(
-      left, right, on_enhanced ? left_enh : left_gray, on_enhanced ? right_enh : right_gray,
-      std::move(left_features), std::move(right_features), calibration, options, rectifier);
+  PairResult r = ReconstructFromFeatures(left, right, on_enhanced ? left_enh : left_gray,
+                                         on_enhanced ? right_enh : right_gray,
+                                         std::move(left_features), std::move(right_features),
+                                         calibration, options, rectifier, left_enh, right_enh);
   r.timings.enhance_ms = enhance_ms;
   r.timings.detect_ms = detect_ms;
   r.snow_removed = remove_snow;
@@ -128,6 +130,7 @@ void AddTimings(const PairTimings& other, PairTimings& t) {
   t.detect_ms += other.detect_ms;
   t.match_ms += other.match_ms;
   t.filter_ms += other.filter_ms;
+  t.propagate_ms += other.propagate_ms;
   t.triangulate_ms += other.triangulate_ms;
   t.mesh_ms += other.mesh_ms;
 }
@@ -145,21 +148,30 @@ PairResult ReconstructPair(const cv::Mat& left, const cv::Mat& right,
   // Auto: marine snow takes the keypoints and the floor keeps few points (clear water keeps
   // 17-29 % of its left keypoints as points, snowy turbid water 1-2 %): try without the snow.
   if (snow.mode == SnowMode::kAuto && calibration != nullptr &&
-      r.num_valid_points() <
+      r.num_valid_matched_points() <
           snow.auto_max_point_fraction * static_cast<double>(r.left.keypoints.size())) {
     PairResult s = ReconstructPairOnce(left, right, calibration, options, rectifier, true);
-    if (s.num_valid_points() > r.num_valid_points()) std::swap(r, s);
+    if (s.num_valid_matched_points() > r.num_valid_matched_points()) std::swap(r, s);
     AddTimings(s.timings, r.timings);  // the time of both passes
     r.snow_retried = true;
   }
   return r;
 }
 
+int PairResult::num_valid_matched_points() const {
+  int n = 0;
+  for (size_t i = 0; i < triangulation.points.size(); ++i) {
+    n += triangulated_match[i] >= 0 && triangulation.points[i].status == PointStatus::kValid;
+  }
+  return n;
+}
+
 PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
                                    const cv::Mat& left_gray, const cv::Mat& right_gray,
                                    Features left_features, Features right_features,
                                    const StereoCalibration* calibration, const PairOptions& options,
-                                   const PairRectifier* rectifier) {
+                                   const PairRectifier* rectifier, const cv::Mat& left_enhanced,
+                                   const cv::Mat& right_enhanced) {
   options.Check().ThrowIfInvalid();
   CheckPairImages(left, right, calibration);
   PairResult r;
@@ -212,10 +224,40 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
     r.left_px.push_back(r.filters.left_px[k]);
     r.right_px.push_back(r.filters.right_px[k]);
   }
+  r.timings.triangulate_ms = t_tri.ElapsedMs();
+
+  if (options.propagation.enabled && options.filters.subpixel.enabled) {
+    StageTimer t_prop;
+    std::vector<double> seed_disparity;
+    for (int k : r.filters.kept_indices()) {
+      seed_disparity.push_back(r.filters.subpixel[k].disparity_px);
+    }
+    const RectifiedPair* on = &rectified;
+    RectifiedPair enhanced;
+    if (options.propagation.on_enhanced && !options.filters.subpixel.on_enhanced &&
+        !left_enhanced.empty()) {
+      enhanced = rectifier ? rectifier->Rectify(left_enhanced, right_enhanced)
+                           : RectifyPair(*rig, left_enhanced, right_enhanced);
+      on = &enhanced;
+    }
+    r.propagation = PropagateMatches(*on, rig->LeftToRectified(r.left_px), seed_disparity,
+                                     options.propagation, options.filters.subpixel);
+    std::vector<cv::Point2d> left_rect, right_rect;
+    for (const PropagatedMatch& m : r.propagation.matches) {
+      left_rect.push_back(m.left_rect);
+      right_rect.emplace_back(m.left_rect.x - m.disparity_px, m.left_rect.y + m.vertical_offset_px);
+    }
+    for (const cv::Point2d& p : rig->RectifiedToLeft(left_rect)) r.left_px.push_back(p);
+    for (const cv::Point2d& p : rig->RectifiedToRight(right_rect)) r.right_px.push_back(p);
+    r.triangulated_match.resize(r.left_px.size(), -1);
+    r.timings.propagate_ms = t_prop.ElapsedMs();
+  }
+
+  StageTimer t_tri2;
   r.triangulation = Triangulate(*rig, r.left_px, r.right_px, options.triangulate);
   r.colors.reserve(r.left_px.size());
   for (const cv::Point2d& p : r.left_px) r.colors.push_back(ColorAt(left, p));
-  r.timings.triangulate_ms = t_tri.ElapsedMs();
+  r.timings.triangulate_ms += t_tri2.ElapsedMs();
 
   StageTimer t_mesh;
   if (r.num_valid_points() >= 3)

@@ -15,6 +15,7 @@
 #include "features/match.h"
 #include "features/outlier_rule.h"
 #include "geometry/match_filter.h"
+#include "geometry/propagation.h"
 #include "geometry/stereo_rig.h"
 #include "geometry/triangulation.h"
 #include "io/calibration.h"
@@ -35,6 +36,8 @@ struct PairOptions {
   OutlierRuleOptions outlier_rule;
   // Geometric filters (calibrated) or fundamental-matrix RANSAC (uncalibrated).
   GeometricFilterOptions filters;
+  // Corner matches propagated from the filtered matches (calibrated, with sub-pixel refinement).
+  PropagationOptions propagation;
   // Stereo rectification and point undistortion.
   RectificationOptions rectification;
   // Triangulation and per-point acceptance.
@@ -50,6 +53,7 @@ struct PairOptions {
     v("match", match);
     v("outlier_rule", outlier_rule);
     v("filters", filters);
+    v("propagation", propagation);
     v("rectification", rectification);
     v("triangulate", triangulate);
     v("mesh", mesh);
@@ -73,23 +77,25 @@ constexpr std::span<const EnumName<PairStatus>> EnumNames(PairStatus) { return k
 
 // Wall time per stage, milliseconds.
 struct PairTimings {
-  double enhance_ms = 0, detect_ms = 0, match_ms = 0, filter_ms = 0, triangulate_ms = 0,
-         mesh_ms = 0;
+  double enhance_ms = 0, detect_ms = 0, match_ms = 0, filter_ms = 0, propagate_ms = 0,
+         triangulate_ms = 0, mesh_ms = 0;
 };
 
 struct PairResult {
   PairStatus status = PairStatus::kNoMatches;
   Features left, right;
-  MatchResult matching;                 // after ratio test / cross check
-  OutlierRuleResult outlier_rule;       // the paper's rule over matching.matches
-  std::vector<int> filtered_match;      // index into matching.matches of each filter input
-  GeometricFilterResult filters;        // over the rule's survivors
-  std::vector<int> triangulated_match;  // index into matching.matches of each triangulated point
-  std::vector<cv::Point2d> left_px;     // left image position of each triangulated point
-  std::vector<cv::Point2d> right_px;    // right image position (refined) of each point
-  TriangulationResult triangulation;    // one per filter survivor
-  std::vector<cv::Vec3b> colors;        // BGR colour of each point, from the original left image
-  SurfaceMesh mesh;                     // faces index the triangulated points
+  MatchResult matching;             // after ratio test / cross check
+  OutlierRuleResult outlier_rule;   // the paper's rule over matching.matches
+  std::vector<int> filtered_match;  // index into matching.matches of each filter input
+  GeometricFilterResult filters;    // over the rule's survivors
+  // Index into matching.matches of each triangulated point; -1 for a propagated one.
+  std::vector<int> triangulated_match;
+  PropagationResult propagation;      // corner matches added after the filters
+  std::vector<cv::Point2d> left_px;   // left image position of each triangulated point
+  std::vector<cv::Point2d> right_px;  // right image position (refined) of each point
+  TriangulationResult triangulation;  // one per filter survivor
+  std::vector<cv::Vec3b> colors;      // BGR colour of each point, from the original left image
+  SurfaceMesh mesh;                   // faces index the triangulated points
   PairTimings timings;
   bool snow_removed = false;  // found on images with marine snow suppressed (enhance.snow)
   // The enhanced grey images the features were found on (ReconstructPair only), for later
@@ -98,6 +104,8 @@ struct PairResult {
   bool snow_retried = false;  // snow auto: reconstructed a second time, with the other setting
 
   int num_valid_points() const { return triangulation.count(PointStatus::kValid); }
+  // Valid points of descriptor matches (not propagated): what registration can use.
+  int num_valid_matched_points() const;
 };
 
 // Reconstructs one pair. `left` and `right` are the original images (grey or BGR, 8 or 16 bit);
@@ -124,11 +132,15 @@ void CheckPairImages(const cv::Mat& left, const cv::Mat& right,
 // the grey 8-bit originals from ToGray8), triangulation and the surface. `left` and `right` are
 // the original images (colours). Fills every timing but enhance_ms and detect_ms.
 // ReconstructPair = ToGray8 + Enhance + DetectFeatures + this.
+// `left_enhanced` / `right_enhanced`: the enhanced grey images, which propagation matches on
+// when propagation.on_enhanced (empty: on left_gray / right_gray).
 PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
                                    const cv::Mat& left_gray, const cv::Mat& right_gray,
                                    Features left_features, Features right_features,
                                    const StereoCalibration* calibration, const PairOptions& options,
-                                   const PairRectifier* rectifier = nullptr);
+                                   const PairRectifier* rectifier = nullptr,
+                                   const cv::Mat& left_enhanced = {},
+                                   const cv::Mat& right_enhanced = {});
 
 // Grey 8-bit version of an enhanced image, as the detectors take it.
 cv::Mat ToGray8(const cv::Mat& image);

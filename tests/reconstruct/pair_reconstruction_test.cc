@@ -9,6 +9,7 @@
 #include <functional>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
+#include <set>
 
 #include "../features/stereo_eval.h"
 
@@ -205,7 +206,7 @@ namespace {
 // The defaults are chosen by correct points (within 5% of ground-truth depth), not by matches:
 // this prints the comparison of docs/pair.md and checks that no single change of a default
 // stage gives more correct points over the Middlebury scenes with sub-pixel ground truth while
-// keeping the accuracy goal (>= 98% of points within 5% in every scene).
+// keeping the accuracy goal (>= 98% of points within 5% in every scene) with a margin.
 TEST(PairDefaultsStudy, DefaultsGiveTheMostCorrectPoints) {
   struct Variant {
     std::string name;
@@ -226,7 +227,13 @@ TEST(PairDefaultsStudy, DefaultsGiveTheMostCorrectPoints) {
        [](PairOptions& o) { o.filters.subpixel.center_window_min_zncc = -1; }},
       {"subpixel_on_enhanced", [](PairOptions& o) { o.filters.subpixel.on_enhanced = true; }},
       {"sift_upsample=false", [](PairOptions& o) { o.features.sift.upsample = false; }},
+      {"propagation=off", [](PairOptions& o) { o.propagation.enabled = false; }},
+      {"propagation_on_originals", [](PairOptions& o) { o.propagation.on_enhanced = false; }},
   };
+  // Reported, not candidates: without the paper's rule the pipeline is no longer the paper's
+  // method (issue 3 asks which of its two readings the default takes, not whether to drop it).
+  const std::set<std::string> not_candidates = {"outlier_rule=off"};
+  constexpr double kGoalMargin = 0.0025;
   std::map<std::string, int> correct;
   std::map<std::string, bool> meets_goal;
   for (const Variant& v : variants) {
@@ -238,13 +245,15 @@ TEST(PairDefaultsStudy, DefaultsGiveTheMostCorrectPoints) {
       if (pair.name == "tsukuba") continue;  // whole-pixel ground truth cannot judge 5% at depth
       const DepthScore s = RunScene(pair, o);
       correct[v.name] += s.within_5pct;
-      if (s.within_5pct < 0.98 * s.compared) meets_goal[v.name] = false;
+      // The goal with a margin: a scene's share moves by a quarter point between settings that
+      // are equivalent elsewhere (docs/pair.md), and unseen pairs will differ more.
+      if (s.within_5pct < (0.98 + kGoalMargin) * s.compared) meets_goal[v.name] = false;
       line += " " + pair.name + " " + std::to_string(s.within_5pct) + "/" +
               std::to_string(s.compared) + " (median " +
               std::to_string(100 * s.median_error).substr(0, 5) + "%)";
     }
     std::printf("[ defaults ] %-20s correct %4d%s:%s\n", v.name.c_str(), correct[v.name],
-                meets_goal[v.name] ? "" : " (misses 98%)", line.c_str());
+                meets_goal[v.name] ? "" : " (misses 98.25%)", line.c_str());
   }
   EXPECT_TRUE(meets_goal["default"]);
   // neighbours and subpixel.on_enhanced were chosen on other data (the hazy synthetic pairs and
@@ -252,7 +261,7 @@ TEST(PairDefaultsStudy, DefaultsGiveTheMostCorrectPoints) {
   // (subpixel_on_enhanced: 1383 against 1375 since the 1/4 px SIFT keypoint correction).
   constexpr double kOtherDataTolerance = 0.01;
   for (const Variant& v : variants) {
-    if (meets_goal[v.name]) {
+    if (meets_goal[v.name] && !not_candidates.count(v.name)) {
       EXPECT_GE(correct["default"], (1 - kOtherDataTolerance) * correct[v.name]) << v.name;
     }
   }

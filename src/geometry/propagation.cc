@@ -1,0 +1,185 @@
+#include "geometry/propagation.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <opencv2/imgproc.hpp>
+#include <optional>
+
+#include "util/check.h"
+
+namespace reefmesh {
+namespace {
+
+// Seeds binned on a square grid, so that a query looks at its 3x3 cells only.
+class SeedGrid {
+ public:
+  SeedGrid(cv::Size image, double cell) : cell_(cell) {
+    cols_ = static_cast<int>(std::ceil(image.width / cell)) + 1;
+    rows_ = static_cast<int>(std::ceil(image.height / cell)) + 1;
+    cells_.resize(static_cast<size_t>(cols_) * rows_);
+  }
+  void Add(const cv::Point2d& p, int index) {
+    if (!(p.x >= 0 && p.y >= 0)) return;  // NaN or off the image
+    cells_[Row(p.y) * cols_ + Col(p.x)].push_back(index);
+  }
+  template <typename F>
+  void ForNear(const cv::Point2d& p, F f) const {
+    const int cx = Col(p.x), cy = Row(p.y);
+    for (int gy = std::max(0, cy - 1); gy <= std::min(rows_ - 1, cy + 1); ++gy) {
+      for (int gx = std::max(0, cx - 1); gx <= std::min(cols_ - 1, cx + 1); ++gx) {
+        for (int i : cells_[gy * cols_ + gx]) f(i);
+      }
+    }
+  }
+
+ private:
+  int Col(double x) const { return std::clamp(static_cast<int>(x / cell_), 0, cols_ - 1); }
+  int Row(double y) const { return std::clamp(static_cast<int>(y / cell_), 0, rows_ - 1); }
+  double cell_;
+  int cols_ = 0, rows_ = 0;
+  std::vector<std::vector<int>> cells_;
+};
+
+// Disparity at `at` of the least-squares plane d = a + b x + c y through the seeds, or nullopt
+// when they do not span a plane, one lies more than max_residual from it or it is steeper than
+// max_gradient.
+std::optional<double> PlanePrediction(const std::vector<cv::Point2d>& points,
+                                      const std::vector<double>& disparity,
+                                      const std::vector<int>& seeds, const cv::Point2d& at,
+                                      double max_residual, double max_gradient) {
+  Eigen::MatrixXd a(seeds.size(), 3);
+  Eigen::VectorXd b(seeds.size());
+  for (size_t k = 0; k < seeds.size(); ++k) {
+    const cv::Point2d v = points[seeds[k]] - at;  // centred on the query: a is the prediction
+    a.row(k) << 1.0, v.x, v.y;
+    b[k] = disparity[seeds[k]];
+  }
+  const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(a);
+  if (qr.rank() < 3) return std::nullopt;  // collinear seeds: the slope across them is unknown
+  const Eigen::Vector3d plane = qr.solve(b);
+  if (std::abs(plane[1]) > max_gradient || std::abs(plane[2]) > max_gradient) return std::nullopt;
+  if (((a * plane - b).array().abs() > max_residual).any()) return std::nullopt;
+  return plane[0];
+}
+
+}  // namespace
+
+Status PropagationOptions::Check() const {
+  return FirstError({
+      CheckAtLeast("max_corners", max_corners, 1),
+      CheckRange("corner_quality", corner_quality, 1e-6, 1.0),
+      CheckPositive("min_distance_px", min_distance_px),
+      CheckAtLeast("seed_count", seed_count, 3),
+      CheckPositive("max_seed_distance_px", max_seed_distance_px),
+      CheckAtLeast("max_seed_residual_px", max_seed_residual_px, 0.0),
+      CheckPositive("max_disparity_gradient", max_disparity_gradient),
+      CheckAtLeast("search_radius_px", search_radius_px, 1),
+      CheckAtLeast("rounds", rounds, 1),
+      CheckRange("min_zncc", min_zncc, -1.0, 1.0),
+      CheckPositive("max_prediction_error_px", max_prediction_error_px),
+      CheckRange("max_left_right_difference_px", max_left_right_difference_px, -1.0,
+                 std::numeric_limits<double>::max()),
+  });
+}
+
+PropagationResult PropagateMatches(const RectifiedPair& pair,
+                                   const std::vector<cv::Point2d>& seed_left_rect,
+                                   const std::vector<double>& seed_disparity_px,
+                                   const PropagationOptions& options,
+                                   const SubpixelOptions& subpixel) {
+  options.Check().WithPrefix("propagation.").ThrowIfInvalid();
+  if (seed_left_rect.size() != seed_disparity_px.size()) {
+    throw InputError("PropagateMatches: " + std::to_string(seed_left_rect.size()) +
+                     " seed points and " + std::to_string(seed_disparity_px.size()) +
+                     " disparities; need one per seed");
+  }
+  PropagationResult result;
+  if (seed_left_rect.size() < static_cast<size_t>(options.seed_count) || pair.left.empty())
+    return result;
+
+  // Seeds and accepted corners in one list: a corner accepted in one round seeds the next.
+  std::vector<cv::Point2d> points = seed_left_rect;
+  std::vector<double> disparity = seed_disparity_px;
+  SeedGrid grid(pair.left.size(), options.max_seed_distance_px);
+  for (size_t i = 0; i < points.size(); ++i) grid.Add(points[i], static_cast<int>(i));
+
+  std::vector<cv::Point2f> found;
+  cv::goodFeaturesToTrack(pair.left, found, options.max_corners, options.corner_quality,
+                          options.min_distance_px);
+  const double min_d2 = options.min_distance_px * options.min_distance_px;
+  std::vector<cv::Point2d> open;  // corners away from every seed, not yet matched
+  for (const cv::Point2f& c : found) {
+    bool on_seed = false;
+    grid.ForNear(c, [&](int i) {
+      const cv::Point2d v = points[i] - cv::Point2d(c);
+      on_seed = on_seed || v.dot(v) < min_d2;  // that seed already covers this texture
+    });
+    if (!on_seed) open.emplace_back(c.x, c.y);
+  }
+  result.corners = static_cast<int>(open.size());
+
+  const RectifiedPair swapped{pair.right, pair.left};
+  SubpixelOptions refine = subpixel;
+  refine.search_radius_px = options.search_radius_px;
+  refine.min_zncc = options.min_zncc;
+  const double max_d2 = options.max_seed_distance_px * options.max_seed_distance_px;
+  std::vector<std::pair<double, int>> near;  // squared distance, seed
+  std::vector<int> nearest;
+  for (int round = 0; round < options.rounds && !open.empty(); ++round) {
+    // A corner is refined once, in the first round that predicts it; the others wait for seeds.
+    std::vector<cv::Point2d> still_open;
+    const size_t accepted_before = result.matches.size();
+    for (const cv::Point2d& corner : open) {
+      near.clear();
+      grid.ForNear(corner, [&](int i) {
+        const cv::Point2d v = points[i] - corner;
+        if (v.dot(v) <= max_d2) near.emplace_back(v.dot(v), i);
+      });
+      std::optional<double> prediction;
+      if (near.size() >= static_cast<size_t>(options.seed_count)) {
+        std::partial_sort(near.begin(), near.begin() + options.seed_count, near.end());
+        nearest.clear();
+        for (int k = 0; k < options.seed_count; ++k) nearest.push_back(near[k].second);
+        prediction = PlanePrediction(points, disparity, nearest, corner,
+                                     options.max_seed_residual_px, options.max_disparity_gradient);
+      }
+      if (!prediction) {
+        still_open.push_back(corner);
+        continue;
+      }
+      ++result.predicted;
+      const SubpixelMatch m = RefineDisparity(pair, corner, *prediction, refine);
+      bool consistent = m.status == SubpixelStatus::kRefined &&
+                        std::abs(m.disparity_px - *prediction) <= options.max_prediction_error_px;
+      if (consistent && options.max_left_right_difference_px >= 0) {
+        // The same refinement from the right window back into the left image (the swapped pair
+        // has disparity -d): a match in flat or occluded texture does not come back.
+        const cv::Point2d right(corner.x - m.disparity_px, corner.y + m.vertical_offset_px);
+        const SubpixelMatch back = RefineDisparity(swapped, right, -m.disparity_px, refine);
+        consistent =
+            back.status == SubpixelStatus::kRefined &&
+            std::abs(back.disparity_px + m.disparity_px) <= options.max_left_right_difference_px;
+      }
+      if (consistent) {
+        result.matches.push_back({corner, m.disparity_px, m.vertical_offset_px, m.zncc});
+      } else {
+        ++result.rejected[static_cast<size_t>(m.status)];
+      }
+    }
+    if (result.matches.size() == accepted_before) break;
+    // This round's matches seed the next (added after the round, so the order of the corners
+    // within a round does not matter).
+    for (size_t k = accepted_before; k < result.matches.size(); ++k) {
+      const PropagatedMatch& m = result.matches[k];
+      grid.Add(m.left_rect, static_cast<int>(points.size()));
+      points.push_back(m.left_rect);
+      disparity.push_back(m.disparity_px);
+    }
+    open.swap(still_open);
+  }
+  return result;
+}
+
+}  // namespace reefmesh

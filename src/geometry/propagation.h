@@ -1,0 +1,103 @@
+#pragma once
+// Match propagation: more stereo points on a rectified pair than descriptors give.
+//
+// In haze SIFT descriptors of the two views differ too much for the ratio test, so a pair keeps a
+// few hundred matches although most of the floor is textured. The kept matches are good seeds:
+// they tell the disparity around them. Corners of the rectified left image (Shi-Tomasi) that lie
+// between seeds get the disparity of a plane fitted to their nearest seeds (the floor is slanted
+// to the cameras), and the same ZNCC search and Lucas-Kanade refinement as the matches
+// (subpixel.h) locate them in the right image, stricter in correlation because no descriptor
+// vouches for them. Where the seeds do not fit one plane (a depth edge, a wrong seed) the corner
+// is left alone. Accepted corners seed the next round, so the matches grow into the gaps.
+#include <array>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "geometry/subpixel.h"
+#include "util/status.h"
+
+namespace reefmesh {
+
+struct PropagationOptions {
+  // Add propagated corner matches to a calibrated pair's points.
+  bool enabled = true;
+  // Find and match the corners on the enhanced images the features were found on (the pair
+  // pipeline reads this) instead of the images the sub-pixel stage refines on.
+  bool on_enhanced = true;
+  // Most corners taken from the rectified left image (strongest first).
+  int max_corners = 6000;
+  // Corner quality relative to the strongest corner (cv::goodFeaturesToTrack qualityLevel).
+  double corner_quality = 0.01;
+  // Least distance between corners, and from a corner to a seed, pixels.
+  double min_distance_px = 4.0;
+  // Nearest seeds that predict a corner's disparity.
+  int seed_count = 6;
+  // Farthest seed used, pixels: beyond it the floor may have changed depth.
+  double max_seed_distance_px = 40.0;
+  // Largest residual of a seed from the plane fitted to the seeds, pixels; more means a depth
+  // edge or a wrong seed, and the corner is skipped.
+  double max_seed_residual_px = 1.0;
+  // Steepest disparity plane accepted, |d disparity / d pixel| along x and y: steeper is a depth
+  // edge between the seeds, not a floor (filters.max_disparity_gradient's limit).
+  double max_disparity_gradient = 0.3;
+  // Whole-pixel search either side of the predicted disparity.
+  int search_radius_px = 2;
+  // Growing rounds: the corners accepted in one round seed the next.
+  int rounds = 3;
+  // Lowest ZNCC of a propagated match at its refined disparity, in [-1, 1].
+  double min_zncc = 0.9;
+  // Largest distance of the refined disparity from the prediction, pixels.
+  double max_prediction_error_px = 0.5;
+  // Left-right check: the right point, refined back against the left image, must land within
+  // this of the left point, pixels (< 0: no check).
+  double max_left_right_difference_px = 0.5;
+
+  Status Check() const;
+  template <typename V>
+  void Visit(V& v) {
+    v("enabled", enabled);
+    v("on_enhanced", on_enhanced);
+    v("max_corners", max_corners);
+    v("corner_quality", corner_quality);
+    v("min_distance_px", min_distance_px);
+    v("seed_count", seed_count);
+    v("max_seed_distance_px", max_seed_distance_px);
+    v("max_seed_residual_px", max_seed_residual_px);
+    v("max_disparity_gradient", max_disparity_gradient);
+    v("search_radius_px", search_radius_px);
+    v("rounds", rounds);
+    v("min_zncc", min_zncc);
+    v("max_prediction_error_px", max_prediction_error_px);
+    v("max_left_right_difference_px", max_left_right_difference_px);
+  }
+};
+
+// One propagated match in rectified pixels: the right point is (x - disparity_px,
+// y + vertical_offset_px).
+struct PropagatedMatch {
+  cv::Point2d left_rect;
+  double disparity_px = 0.0;
+  double vertical_offset_px = 0.0;
+  double zncc = 0.0;
+};
+
+struct PropagationResult {
+  int corners = 0;    // corners found away from the seeds
+  int predicted = 0;  // of those, with seeds near enough that fit a plane (in any round)
+  // Predicted corners the refinement rejected, by SubpixelStatus (kRefined: refined, but farther
+  // than max_prediction_error_px from the prediction or failing the left-right check).
+  std::array<int, kSubpixelStatusNames.size()> rejected{};
+  std::vector<PropagatedMatch> matches;
+};
+
+// `seed_left_rect` / `seed_disparity_px`: the pair's kept (refined) matches in rectified
+// pixels. `subpixel` gives the window, the refinement method and the depth-edge check; its
+// search radius and min_zncc are replaced by the propagation's. Deterministic (no randomness).
+// Throws InputError for options failing Check() or seed vectors of unequal length.
+PropagationResult PropagateMatches(const RectifiedPair& pair,
+                                   const std::vector<cv::Point2d>& seed_left_rect,
+                                   const std::vector<double>& seed_disparity_px,
+                                   const PropagationOptions& options,
+                                   const SubpixelOptions& subpixel);
+
+}  // namespace reefmesh

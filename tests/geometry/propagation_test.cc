@@ -1,0 +1,148 @@
+#include "geometry/propagation.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "util/status.h"
+
+namespace reefmesh {
+namespace {
+
+// A smooth random texture (a sum of sinusoids), so a warped copy is exact.
+double Texture(double x, double y) {
+  return 128 + 40 * std::sin(0.31 * x + 0.17 * y) + 30 * std::sin(0.83 * x - 0.29 * y + 1.0) +
+         25 * std::sin(0.13 * x + 0.61 * y + 2.0) + 20 * std::sin(0.71 * x + 0.41 * y + 0.5);
+}
+
+// Periodic in x with a period of 16 px: a disparity 16 px off correlates as well as the true one.
+double PeriodicTexture(double x, double y) {
+  constexpr double kTwoPi = 6.283185307179586;
+  return 128 + 45 * std::sin(kTwoPi * x / 16 + 0.45 * y) +
+         35 * std::sin(kTwoPi * x / 8 - 0.3 * y + 1.0) + 25 * std::sin(0.61 * y + 2.0);
+}
+
+// Rectified pair of a slanted textured plane with disparity d(x, y) = a + b x + c y at left pixel
+// (x, y): right pixel x_r shows left pixel x_l = (x_r + a + c y) / (1 - b).
+struct SlantedPlane {
+  double a = 12, b = 0.03, c = 0.01;
+  double (*texture)(double, double) = Texture;
+  double Disparity(const cv::Point2d& p) const { return a + b * p.x + c * p.y; }
+  RectifiedPair Render(cv::Size size) const {
+    RectifiedPair pair{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
+    for (int y = 0; y < size.height; ++y) {
+      for (int x = 0; x < size.width; ++x) {
+        pair.left.at<float>(y, x) = static_cast<float>(texture(x, y));
+        pair.right.at<float>(y, x) = static_cast<float>(texture((x + a + c * y) / (1 - b), y));
+      }
+    }
+    return pair;
+  }
+};
+
+// Seeds on a grid over [x0, x1) x [y0, y1) with their true disparity.
+void GridSeeds(const SlantedPlane& plane, int x0, int x1, int y0, int y1, int step,
+               std::vector<cv::Point2d>& points, std::vector<double>& disparity) {
+  for (int y = y0; y < y1; y += step) {
+    for (int x = x0; x < x1; x += step) {
+      points.emplace_back(x + 0.5, y + 0.25);
+      disparity.push_back(plane.Disparity(points.back()));
+    }
+  }
+}
+
+TEST(PropagationTest, GrowsFromSeedsInOneCornerOverASlantedPlane) {
+  const SlantedPlane plane;
+  const RectifiedPair pair = plane.Render({320, 200});
+  std::vector<cv::Point2d> seeds;
+  std::vector<double> disparity;
+  GridSeeds(plane, 40, 100, 40, 100, 20, seeds, disparity);  // 9 seeds, top left only
+  PropagationOptions options;
+  options.rounds = 10;
+  const PropagationResult r = PropagateMatches(pair, seeds, disparity, options, {});
+  ASSERT_GE(r.matches.size(), 100u) << "corners " << r.corners << ", predicted " << r.predicted;
+  double farthest_px = 0;
+  for (const PropagatedMatch& m : r.matches) {
+    // Sub-pixel exact on the slanted plane, which one shifted window does not model.
+    EXPECT_NEAR(m.disparity_px, plane.Disparity(m.left_rect), 0.05) << m.left_rect;
+    EXPECT_GE(m.zncc, options.min_zncc);
+    double nearest = 1e9;
+    for (const cv::Point2d& s : seeds) nearest = std::min(nearest, cv::norm(s - m.left_rect));
+    farthest_px = std::max(farthest_px, nearest);
+  }
+  // Matches seeded later rounds: some lie beyond the seeds' reach.
+  EXPECT_GT(farthest_px, 2 * options.max_seed_distance_px);
+
+  options.rounds = 1;
+  const PropagationResult one = PropagateMatches(pair, seeds, disparity, options, {});
+  EXPECT_LT(one.matches.size(), r.matches.size());
+}
+
+TEST(PropagationTest, WrongSeedsPropagateNothingWrong) {
+  // A repeated pattern: descriptor matches one period off are plausible, and so is every corner
+  // matched from a prediction near them. A wrong cluster smaller than seed_count must not
+  // spread: its seeds never fit one plane with the good ones around them.
+  SlantedPlane plane;
+  plane.b = 0;
+  plane.texture = PeriodicTexture;
+  const RectifiedPair pair = plane.Render({320, 200});
+  std::vector<cv::Point2d> seeds;
+  std::vector<double> disparity;
+  GridSeeds(plane, 20, 300, 20, 180, 30, seeds, disparity);
+  // Three neighbouring seeds (of a 10-column grid), one period off: with good seeds a row away
+  // they would fit a plane 16 px / 30 px steep, over max_disparity_gradient.
+  for (int k : {22, 23, 32}) disparity[k] += 16.0;
+  auto count_wrong = [&](const PropagationOptions& options) {
+    const PropagationResult r = PropagateMatches(pair, seeds, disparity, options, {});
+    EXPECT_GT(r.matches.size(), 50u);
+    int wrong = 0;
+    for (const PropagatedMatch& m : r.matches) {
+      wrong += std::abs(m.disparity_px - plane.Disparity(m.left_rect)) > 0.1;
+    }
+    return wrong;
+  };
+  EXPECT_EQ(count_wrong({}), 0);
+}
+
+TEST(PropagationTest, NoPredictionAcrossADepthStep) {
+  // Seeds on two rows 20 px apart at disparities 10 and 20: each row alone is flat, and a plane
+  // through both rises 0.5 px per pixel, a depth edge rather than a floor.
+  SlantedPlane plane;
+  plane.b = plane.c = 0;
+  const RectifiedPair pair = plane.Render({320, 200});
+  std::vector<cv::Point2d> seeds;
+  std::vector<double> disparity;
+  for (int x = 20; x < 300; x += 12) {
+    seeds.emplace_back(x, 90);
+    disparity.push_back(10);
+    seeds.emplace_back(x, 110);
+    disparity.push_back(20);
+  }
+  PropagationOptions options;
+  options.rounds = 1;
+  options.max_seed_distance_px = 16;  // only corners between the two rows see seeds of both
+  EXPECT_EQ(PropagateMatches(pair, seeds, disparity, options, {}).predicted, 0);
+  options.max_disparity_gradient = 1.0;
+  EXPECT_GT(PropagateMatches(pair, seeds, disparity, options, {}).predicted, 0);
+}
+
+TEST(PropagationTest, TooFewSeedsGiveNothing) {
+  const SlantedPlane plane;
+  const RectifiedPair pair = plane.Render({160, 120});
+  std::vector<cv::Point2d> seeds{{40, 40}, {60, 40}};
+  std::vector<double> disparity{plane.Disparity(seeds[0]), plane.Disparity(seeds[1])};
+  EXPECT_TRUE(PropagateMatches(pair, seeds, disparity, {}, {}).matches.empty());
+}
+
+TEST(PropagationTest, BadInputNamesTheProblem) {
+  const RectifiedPair pair = SlantedPlane().Render({64, 48});
+  PropagationOptions options;
+  options.seed_count = 2;
+  const Status s = options.Check();
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("seed_count = 2"), std::string::npos) << s.message();
+  EXPECT_THROW(PropagateMatches(pair, {{1, 1}}, {}, PropagationOptions{}, {}), InputError);
+}
+
+}  // namespace
+}  // namespace reefmesh
