@@ -274,6 +274,11 @@ rectification:
   undistort_max_iterations: 100
   # Stop the undistortion iterations when the reprojected point is this close (pixels).
   undistort_tolerance_px: 1e-10
+  # The sub-pixel stage's rectified images extend this far beyond the rectified frame on every
+  # side, pixels (>= 0): at large disparities a right point often lies outside the frame though
+  # the camera saw it, and the match would be dropped. 64 gave the real FLSea pair 30 % more
+  # points but made the turbid dive's map drift 5.4 % (docs/pair.md): off by default.
+  refine_margin_px: 0
 
 # Triangulation and per-point acceptance.
 triangulate:

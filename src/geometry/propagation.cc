@@ -12,16 +12,17 @@
 namespace reefmesh {
 namespace {
 
-// Seeds binned on a square grid, so that a query looks at its 3x3 cells only.
+// Seeds binned on a square grid over the image, so that a query looks at its 3x3 cells only.
+// Points are in frame coordinates, `origin` apart from the image's.
 class SeedGrid {
  public:
-  SeedGrid(cv::Size image, double cell) : cell_(cell) {
+  SeedGrid(cv::Size image, cv::Point2d origin, double cell) : origin_(origin), cell_(cell) {
     cols_ = static_cast<int>(std::ceil(image.width / cell)) + 1;
     rows_ = static_cast<int>(std::ceil(image.height / cell)) + 1;
     cells_.resize(static_cast<size_t>(cols_) * rows_);
   }
   void Add(const cv::Point2d& p, int index) {
-    if (!(p.x >= 0 && p.y >= 0)) return;  // NaN or off the image
+    if (!(p.x + origin_.x >= 0 && p.y + origin_.y >= 0)) return;  // NaN or off the image
     cells_[Row(p.y) * cols_ + Col(p.x)].push_back(index);
   }
   template <typename F>
@@ -35,8 +36,13 @@ class SeedGrid {
   }
 
  private:
-  int Col(double x) const { return std::clamp(static_cast<int>(x / cell_), 0, cols_ - 1); }
-  int Row(double y) const { return std::clamp(static_cast<int>(y / cell_), 0, rows_ - 1); }
+  int Col(double x) const {
+    return std::clamp(static_cast<int>((x + origin_.x) / cell_), 0, cols_ - 1);
+  }
+  int Row(double y) const {
+    return std::clamp(static_cast<int>((y + origin_.y) / cell_), 0, rows_ - 1);
+  }
+  cv::Point2d origin_;
   double cell_;
   int cols_ = 0, rows_ = 0;
   std::vector<std::vector<int>> cells_;
@@ -99,28 +105,31 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
   if (seed_left_rect.size() < static_cast<size_t>(options.seed_count) || pair.left.empty())
     return result;
 
-  // Seeds and accepted corners in one list: a corner accepted in one round seeds the next.
+  // Seeds and accepted corners in one list, in rectified frame coordinates (corners are found in
+  // image coordinates, pair.origin apart): a corner accepted in one round seeds the next.
   std::vector<cv::Point2d> points = seed_left_rect;
   std::vector<double> disparity = seed_disparity_px;
-  SeedGrid grid(pair.left.size(), options.max_seed_distance_px);
+  SeedGrid grid(pair.left.size(), pair.origin, options.max_seed_distance_px);
   for (size_t i = 0; i < points.size(); ++i) grid.Add(points[i], static_cast<int>(i));
 
   std::vector<cv::Point2f> found;
   cv::goodFeaturesToTrack(pair.left, found, options.max_corners, options.corner_quality,
-                          options.min_distance_px);
+                          options.min_distance_px, pair.left_content);
   const double min_d2 = options.min_distance_px * options.min_distance_px;
   std::vector<cv::Point2d> open;  // corners away from every seed, not yet matched
   for (const cv::Point2f& c : found) {
+    const cv::Point2d corner = cv::Point2d(c) - pair.origin;
     bool on_seed = false;
-    grid.ForNear(c, [&](int i) {
-      const cv::Point2d v = points[i] - cv::Point2d(c);
+    grid.ForNear(corner, [&](int i) {
+      const cv::Point2d v = points[i] - corner;
       on_seed = on_seed || v.dot(v) < min_d2;  // that seed already covers this texture
     });
-    if (!on_seed) open.emplace_back(c.x, c.y);
+    if (!on_seed) open.push_back(corner);
   }
   result.corners = static_cast<int>(open.size());
 
-  const RectifiedPair swapped{pair.right, pair.left};
+  const RectifiedPair swapped{
+      pair.right, pair.left, pair.origin, pair.right_invalid_sum, pair.left_invalid_sum, {}};
   SubpixelOptions refine = subpixel;
   refine.search_radius_px = options.search_radius_px;
   refine.min_zncc = options.min_zncc;

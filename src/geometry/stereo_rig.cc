@@ -43,6 +43,7 @@ Status RectificationOptions::Check() const {
       CheckRange("alpha", alpha, -1.0, 1.0),
       CheckAtLeast("undistort_max_iterations", undistort_max_iterations, 1),
       CheckPositive("undistort_tolerance_px", undistort_tolerance_px),
+      CheckAtLeast("refine_margin_px", refine_margin_px, 0),
   });
 }
 

@@ -25,6 +25,11 @@ struct RectificationOptions {
   int undistort_max_iterations = 100;
   // Stop the undistortion iterations when the reprojected point is this close (pixels).
   double undistort_tolerance_px = 1e-10;
+  // The rectified images of the sub-pixel stage extend this far beyond the rectified frame on
+  // every side, pixels: a match near the frame's edge (its right point often lies outside it at
+  // large disparities) keeps its windows instead of being dropped. 0 by default: 64 gave the
+  // real FLSea pair 30 % more points but the turbid dive's map drifted 5.4 % (docs/pair.md).
+  int refine_margin_px = 0;
 
   Status Check() const;
   template <typename V>
@@ -32,6 +37,7 @@ struct RectificationOptions {
     v("alpha", alpha);
     v("undistort_max_iterations", undistort_max_iterations);
     v("undistort_tolerance_px", undistort_tolerance_px);
+    v("refine_margin_px", refine_margin_px);
   }
 };
 
@@ -53,7 +59,8 @@ class StereoRig {
   const cv::Matx33d& rect_from_right() const { return rect_from_right_; }  // R2
   const cv::Matx34d& left_projection() const { return p1_; }               // P1
   const cv::Matx34d& right_projection() const { return p2_; }              // P2
-  const cv::Matx44d& disparity_to_depth() const { return q_; }             // Q
+  const RectificationOptions& options() const { return options_; }
+  const cv::Matx44d& disparity_to_depth() const { return q_; }  // Q
   double rectified_focal_px() const { return p1_(0, 0); }
   double rectified_baseline_m() const { return -p2_(0, 3) / p2_(0, 0); }
 

@@ -28,6 +28,33 @@ void CheckRectifyInput(const cv::Mat& gray, const char* which, cv::Size size) {
   }
 }
 
+// 255 where a rectified pixel's source lies inside the `source` image.
+cv::Mat ValidMask(const cv::Mat& map_x, const cv::Mat& map_y, cv::Size source) {
+  return (map_x >= 0) & (map_x <= source.width - 1) & (map_y >= 0) & (map_y <= source.height - 1);
+}
+
+// Integral image of the pixels a valid mask marks invalid.
+cv::Mat InvalidSum(const cv::Mat& valid) {
+  cv::Mat invalid, sum;
+  cv::bitwise_not(valid, invalid);
+  cv::integral(invalid / 255, sum, CV_32S);
+  return sum;
+}
+
+// Pixels of the corner detector's 3x3 derivative and block windows clear of the content's edge.
+constexpr int kContentEdgePx = 4;
+
+// True when the box [x0, x1] x [y0, y1] (image pixels, inclusive, inside the image) holds an
+// invalid pixel of `invalid_sum` (empty: none).
+bool TouchesInvalid(const cv::Mat& invalid_sum, double x0, double x1, double y0, double y1) {
+  if (invalid_sum.empty()) return false;
+  const int c0 = static_cast<int>(std::floor(x0)), c1 = static_cast<int>(std::ceil(x1)) + 1;
+  const int r0 = static_cast<int>(std::floor(y0)), r1 = static_cast<int>(std::ceil(y1)) + 1;
+  const int n = invalid_sum.at<int>(r1, c1) - invalid_sum.at<int>(r0, c1) -
+                invalid_sum.at<int>(r1, c0) + invalid_sum.at<int>(r0, c0);
+  return n > 0;
+}
+
 cv::Mat Remap(const cv::Mat& gray, const cv::Mat& map_x, const cv::Mat& map_y) {
   cv::Mat as_float, out;
   gray.convertTo(as_float, CV_32F);
@@ -137,18 +164,40 @@ Status SubpixelOptions::Check() const {
   });
 }
 
-PairRectifier::PairRectifier(const StereoRig& rig) : size_(rig.image_size()) {
+PairRectifier::PairRectifier(const StereoRig& rig)
+    : size_(rig.image_size()), margin_px_(rig.options().refine_margin_px) {
   const StereoCalibration& c = rig.calibration();
-  cv::initUndistortRectifyMap(c.K1, DistortionCoefficients(c.D1), rig.rect_from_left(),
-                              rig.left_projection(), size_, CV_32FC1, left_x_, left_y_);
-  cv::initUndistortRectifyMap(c.K2, DistortionCoefficients(c.D2), rig.rect_from_right(),
-                              rig.right_projection(), size_, CV_32FC1, right_x_, right_y_);
+  // The same rectification shifted by the margin: the principal points move, nothing else.
+  cv::Matx34d p1 = rig.left_projection(), p2 = rig.right_projection();
+  for (cv::Matx34d* p : {&p1, &p2}) {
+    (*p)(0, 2) += margin_px_ * (*p)(2, 2);
+    (*p)(1, 2) += margin_px_ * (*p)(2, 2);
+    (*p)(0, 3) += margin_px_ * (*p)(2, 3);
+    (*p)(1, 3) += margin_px_ * (*p)(2, 3);
+  }
+  const cv::Size padded(size_.width + 2 * margin_px_, size_.height + 2 * margin_px_);
+  cv::initUndistortRectifyMap(c.K1, DistortionCoefficients(c.D1), rig.rect_from_left(), p1, padded,
+                              CV_32FC1, left_x_, left_y_);
+  cv::initUndistortRectifyMap(c.K2, DistortionCoefficients(c.D2), rig.rect_from_right(), p2, padded,
+                              CV_32FC1, right_x_, right_y_);
+  const cv::Mat left_valid = ValidMask(left_x_, left_y_, size_);
+  left_invalid_sum_ = InvalidSum(left_valid);
+  right_invalid_sum_ = InvalidSum(ValidMask(right_x_, right_y_, size_));
+  cv::erode(
+      left_valid, left_content_,
+      cv::getStructuringElement(cv::MORPH_RECT, {2 * kContentEdgePx + 1, 2 * kContentEdgePx + 1}),
+      {-1, -1}, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
 }
 
 RectifiedPair PairRectifier::Rectify(const cv::Mat& left_gray, const cv::Mat& right_gray) const {
   CheckRectifyInput(left_gray, "left", size_);
   CheckRectifyInput(right_gray, "right", size_);
-  return {Remap(left_gray, left_x_, left_y_), Remap(right_gray, right_x_, right_y_)};
+  return {Remap(left_gray, left_x_, left_y_),
+          Remap(right_gray, right_x_, right_y_),
+          cv::Point2d(margin_px_, margin_px_),
+          left_invalid_sum_,
+          right_invalid_sum_,
+          left_content_};
 }
 
 RectifiedPair RectifyPair(const StereoRig& rig, const cv::Mat& left_gray,
@@ -156,8 +205,9 @@ RectifiedPair RectifyPair(const StereoRig& rig, const cv::Mat& left_gray,
   return PairRectifier(rig).Rectify(left_gray, right_gray);
 }
 
-SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left_rect,
+SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left_rect_in_frame,
                               double disparity_px, const SubpixelOptions& options) {
+  const cv::Point2d left_rect = left_rect_in_frame + pair.origin;  // image coordinates
   options.Check().WithPrefix("subpixel.").ThrowIfInvalid();
   if (pair.left.type() != CV_32FC1 || pair.right.type() != CV_32FC1 ||
       pair.left.size() != pair.right.size()) {
@@ -177,6 +227,14 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
   if (!(left_rect.x - margin_left >= 0 && left_rect.x + margin_left <= size.width - 1 &&
         x_right - margin_right >= 0 && x_right + margin_right <= size.width - 1 &&
         left_rect.y - margin_y >= 0 && left_rect.y + margin_y <= size.height - 1)) {
+    out.status = SubpixelStatus::kOutOfImage;
+    return out;
+  }
+  // Within the margin a window must still lie on content the cameras saw.
+  if (TouchesInvalid(pair.left_invalid_sum, left_rect.x - margin_left, left_rect.x + margin_left,
+                     left_rect.y - margin_y, left_rect.y + margin_y) ||
+      TouchesInvalid(pair.right_invalid_sum, x_right - margin_right, x_right + margin_right,
+                     left_rect.y - margin_y, left_rect.y + margin_y)) {
     out.status = SubpixelStatus::kOutOfImage;
     return out;
   }

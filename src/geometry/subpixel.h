@@ -111,14 +111,24 @@ struct SubpixelOptions {
   }
 };
 
-// A rectified grey pair, CV_32FC1, the rig's image size.
+// A rectified grey pair, CV_32FC1, the rig's image size plus a margin on every side.
 struct RectifiedPair {
   cv::Mat left;
   cv::Mat right;
+  // Where the rectified frame's pixel (0, 0) lies in these images (the margin): functions taking
+  // rectified coordinates add it before sampling.
+  cv::Point2d origin{0.0, 0.0};
+  // Integral images (CV_32S, one row and column more) of the pixels that no source pixel maps
+  // to, left and right; a window touching one is out of the image. Empty: every pixel is valid.
+  cv::Mat left_invalid_sum, right_invalid_sum;
+  // 255 where the left image shows content, at least a few pixels from its edge (corners are
+  // looked for there: the edge of the black margin is the strongest corner of all). Empty: all.
+  cv::Mat left_content;
 };
 
 // The rectification maps of one rig (cv::initUndistortRectifyMap, float, about 15 MB at
-// 1280x720), built once and applied to every pair of that rig with bilinear cv::remap.
+// 1280x720), built once and applied to every pair of that rig with bilinear cv::remap. The
+// images extend rig.options().refine_margin_px beyond the rectified frame on every side.
 class PairRectifier {
  public:
   explicit PairRectifier(const StereoRig& rig);
@@ -127,8 +137,10 @@ class PairRectifier {
   RectifiedPair Rectify(const cv::Mat& left_gray, const cv::Mat& right_gray) const;
 
  private:
-  cv::Size size_;
+  cv::Size size_;  // of the input images
+  int margin_px_ = 0;
   cv::Mat left_x_, left_y_, right_x_, right_y_;
+  cv::Mat left_invalid_sum_, right_invalid_sum_, left_content_;
 };
 
 // PairRectifier(rig).Rectify(left_gray, right_gray): for one pair of a rig.
@@ -142,7 +154,8 @@ struct SubpixelMatch {
   double zncc = 0.0;                // at the final disparity
 };
 
-// Refines the disparity of one match whose left point is `left_rect` (rectified pixels).
+// Refines the disparity of one match whose left point is `left_rect` (rectified pixels of the
+// frame; pair.origin is added to sample the images).
 SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left_rect,
                               double disparity_px, const SubpixelOptions& options);
 

@@ -129,18 +129,58 @@ TEST(SubpixelTest, RectifyPairOfAnIdealRigIsTheIdentity) {
   c.image_height = 120;
   c.K1 = c.K2 = cv::Matx33d(300, 0, 99.5, 0, 300, 59.5, 0, 0, 1);
   c.T = {-0.1, 0, 0};
-  const StereoRig rig(c);
+  RectificationOptions margin;
+  margin.refine_margin_px = 8;
+  const StereoRig rig(c, margin);
   const RectifiedPair src = ShiftedPair(5.0);
   cv::Mat left8, right8;
   src.left.convertTo(left8, CV_8U);
   src.right.convertTo(right8, CV_8U);
   const RectifiedPair out = RectifyPair(rig, left8, right8);
   ASSERT_EQ(out.left.type(), CV_32FC1);
+  // The images extend refine_margin_px beyond the frame; inside it they are the input.
+  const int m = rig.options().refine_margin_px;
+  ASSERT_EQ(out.left.size(), cv::Size(200 + 2 * m, 120 + 2 * m));
+  EXPECT_EQ(out.origin, cv::Point2d(m, m));
   cv::Mat left_f;
   left8.convertTo(left_f, CV_32F);
-  EXPECT_LT(cv::norm(out.left, left_f, cv::NORM_INF), 1e-3);
+  EXPECT_LT(cv::norm(out.left(cv::Rect(m, m, 200, 120)), left_f, cv::NORM_INF), 1e-3);
+  EXPECT_EQ(cv::countNonZero(out.left(cv::Rect(0, 0, m, 120))), 0);  // the margin is off-image
   EXPECT_THROW(RectifyPair(rig, left8, cv::Mat(10, 10, CV_8U)), InputError);
   EXPECT_THROW(RectifyPair(rig, cv::Mat(120, 200, CV_8UC3), right8), InputError);
+}
+
+TEST(SubpixelTest, MarginKeepsMatchesWhoseRightPointLeavesTheFrame) {
+  // A rig whose right camera is rotated: rectification moves part of the right image beyond the
+  // frame's left edge. A match there keeps its windows in the margin and is refined; a window on
+  // pixels no camera saw is still out of the image.
+  StereoCalibration c;
+  c.image_width = 200;
+  c.image_height = 120;
+  c.K1 = c.K2 = cv::Matx33d(300, 0, 99.5, 0, 300, 59.5, 0, 0, 1);
+  cv::Rodrigues(cv::Vec3d(0, 0.06, 0), c.R);  // about 18 px of horizontal shift
+  c.T = {-0.1, 0, 0};
+  const RectifiedPair src = ShiftedPair(0.0);
+  cv::Mat left8, right8;
+  src.left.convertTo(left8, CV_8U);
+  src.right.convertTo(right8, CV_8U);
+  RectificationOptions margin;
+  margin.refine_margin_px = 64;
+  const StereoRig rig(c, margin), rig0(c);
+  const RectifiedPair with = RectifyPair(rig, left8, right8);
+  const RectifiedPair without = RectifyPair(rig0, left8, right8);
+  // Right pixel (20, 60) of the original image, in rectified frame coordinates: its windows lie
+  // on the image, but less than a window from the frame's left edge.
+  const cv::Point2d right_rect = rig.RightToRectified({{20.0, 60.0}})[0];
+  const cv::Point2d left_rect = rig.LeftToRectified({{40.0, 60.0}})[0];
+  ASSERT_LT(right_rect.x, 11.0);
+  const double d = left_rect.x - right_rect.x;
+  EXPECT_EQ(RefineDisparity(without, left_rect, d, {}).status, SubpixelStatus::kOutOfImage);
+  const SubpixelMatch m = RefineDisparity(with, left_rect, d, {});
+  EXPECT_NE(m.status, SubpixelStatus::kOutOfImage);
+  // Far beyond the content (the margin's black): still out of the image.
+  EXPECT_EQ(RefineDisparity(with, {left_rect.x - 30, left_rect.y}, d + 30, {}).status,
+            SubpixelStatus::kOutOfImage);
 }
 
 TEST(SubpixelTest, PairRectifierReusesOneRigsMapsForEveryPair) {
@@ -167,7 +207,9 @@ TEST(SubpixelTest, PairRectifierReusesOneRigsMapsForEveryPair) {
     EXPECT_EQ(cv::norm(shared.right, once.right, cv::NORM_INF), 0.0);
     cv::Mat left_f;
     left8.convertTo(left_f, CV_32F);
-    EXPECT_GT(cv::norm(shared.left, left_f, cv::NORM_INF), 1.0);  // really rectified
+    const int m = rig.options().refine_margin_px;
+    EXPECT_GT(cv::norm(shared.left(cv::Rect(m, m, 200, 120)), left_f, cv::NORM_INF),
+              1.0);  // really rectified
   }
   EXPECT_THROW(rectifier.Rectify(cv::Mat(10, 10, CV_8U), cv::Mat(10, 10, CV_8U)), InputError);
 }
