@@ -218,20 +218,17 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
                             options.filters.subpixel.enabled ? &rectified : nullptr);
   r.timings.filter_ms = t_filter.ElapsedMs();
 
-  StageTimer t_tri;
+  std::vector<double> seed_disparity;  // refined, of each kept match: propagation's seeds
   for (int k : r.filters.kept_indices()) {
     r.triangulated_match.push_back(r.filtered_match[k]);
     r.left_px.push_back(r.filters.left_px[k]);
     r.right_px.push_back(r.filters.right_px[k]);
+    if (options.filters.subpixel.enabled)
+      seed_disparity.push_back(r.filters.subpixel[k].disparity_px);
   }
-  r.timings.triangulate_ms = t_tri.ElapsedMs();
 
   if (options.propagation.enabled && options.filters.subpixel.enabled) {
     StageTimer t_prop;
-    std::vector<double> seed_disparity;
-    for (int k : r.filters.kept_indices()) {
-      seed_disparity.push_back(r.filters.subpixel[k].disparity_px);
-    }
     const RectifiedPair* on = &rectified;
     RectifiedPair enhanced;
     if (options.propagation.on_enhanced && !options.filters.subpixel.on_enhanced &&
@@ -253,11 +250,11 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
     r.timings.propagate_ms = t_prop.ElapsedMs();
   }
 
-  StageTimer t_tri2;
+  StageTimer t_tri;
   r.triangulation = Triangulate(*rig, r.left_px, r.right_px, options.triangulate);
   r.colors.reserve(r.left_px.size());
   for (const cv::Point2d& p : r.left_px) r.colors.push_back(ColorAt(left, p));
-  r.timings.triangulate_ms += t_tri2.ElapsedMs();
+  r.timings.triangulate_ms = t_tri.ElapsedMs();
 
   StageTimer t_mesh;
   if (r.num_valid_points() >= 3)

@@ -4,16 +4,13 @@
 
 #include <cmath>
 
+#include "synthetic_rig.h"
 #include "util/status.h"
 
 namespace reefmesh {
 namespace {
 
-// A smooth random texture (a sum of sinusoids), so a warped copy is exact.
-double Texture(double x, double y) {
-  return 128 + 40 * std::sin(0.31 * x + 0.17 * y) + 30 * std::sin(0.83 * x - 0.29 * y + 1.0) +
-         25 * std::sin(0.13 * x + 0.61 * y + 2.0) + 20 * std::sin(0.71 * x + 0.41 * y + 0.5);
-}
+using testing::SinusoidTexture;
 
 // Periodic in x with a period of 16 px: a disparity 16 px off correlates as well as the true one.
 double PeriodicTexture(double x, double y) {
@@ -26,7 +23,7 @@ double PeriodicTexture(double x, double y) {
 // (x, y): right pixel x_r shows left pixel x_l = (x_r + a + c y) / (1 - b).
 struct SlantedPlane {
   double a = 12, b = 0.03, c = 0.01;
-  double (*texture)(double, double) = Texture;
+  double (*texture)(double, double) = SinusoidTexture;
   double Disparity(const cv::Point2d& p) const { return a + b * p.x + c * p.y; }
   RectifiedPair Render(cv::Size size) const {
     RectifiedPair pair{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};

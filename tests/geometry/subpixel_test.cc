@@ -9,19 +9,15 @@
 namespace reefmesh {
 namespace {
 
-// A smooth random texture f(x, y): a sum of sinusoids, so a shifted copy is exact.
-double Texture(double x, double y) {
-  return 128 + 40 * std::sin(0.31 * x + 0.17 * y) + 30 * std::sin(0.83 * x - 0.29 * y + 1.0) +
-         25 * std::sin(0.13 * x + 0.61 * y + 2.0) + 20 * std::sin(0.71 * x + 0.41 * y + 0.5);
-}
+using testing::SinusoidTexture;
 
 // Rectified pair of a fronto-parallel textured plane at disparity d: right(x) = left(x + d).
 RectifiedPair ShiftedPair(double disparity_px, cv::Size size = {200, 120}) {
   RectifiedPair p{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
   for (int y = 0; y < size.height; ++y) {
     for (int x = 0; x < size.width; ++x) {
-      p.left.at<float>(y, x) = static_cast<float>(Texture(x, y));
-      p.right.at<float>(y, x) = static_cast<float>(Texture(x + disparity_px, y));
+      p.left.at<float>(y, x) = static_cast<float>(SinusoidTexture(x, y));
+      p.right.at<float>(y, x) = static_cast<float>(SinusoidTexture(x + disparity_px, y));
     }
   }
   return p;
@@ -79,11 +75,11 @@ RectifiedPair DepthEdgePair(double d_near, double d_far, int edge, cv::Size size
   RectifiedPair p{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
   for (int y = 0; y < size.height; ++y) {
     for (int x = 0; x < size.width; ++x) {
-      p.left.at<float>(y, x) = static_cast<float>(Texture(x, y));
+      p.left.at<float>(y, x) = static_cast<float>(SinusoidTexture(x, y));
       // Right pixel x shows the left pixel x + d of whichever surface lands there.
       const double xl_near = x + d_near, xl_far = x + d_far;
       const double xl = xl_far >= edge ? xl_far : xl_near;
-      p.right.at<float>(y, x) = static_cast<float>(Texture(xl, y));
+      p.right.at<float>(y, x) = static_cast<float>(SinusoidTexture(xl, y));
     }
   }
   return p;

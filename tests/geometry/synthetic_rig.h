@@ -13,6 +13,12 @@
 
 namespace reefmesh::testing {
 
+// A smooth random texture f(x, y): a sum of sinusoids, so a shifted or warped copy is exact.
+inline double SinusoidTexture(double x, double y) {
+  return 128 + 40 * std::sin(0.31 * x + 0.17 * y) + 30 * std::sin(0.83 * x - 0.29 * y + 1.0) +
+         25 * std::sin(0.13 * x + 0.61 * y + 2.0) + 20 * std::sin(0.71 * x + 0.41 * y + 0.5);
+}
+
 // 1280x720 pair, 12 cm baseline, slightly rotated, different intrinsics and distortion per view.
 inline StereoCalibration SyntheticCalibration() {
   StereoCalibration c;

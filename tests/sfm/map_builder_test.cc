@@ -537,19 +537,18 @@ void AddSnow(Observation* o, int image_width, int image_height) {
   cv::Mat descriptors;
   cv::vconcat(pair.keypoint_descriptors + noise, pair.keypoint_descriptors, descriptors);
   pair.keypoint_descriptors = descriptors;
-  px.insert(px.end(), pair.keypoints_px.begin(), pair.keypoints_px.end());
-  pair.keypoints_px = px;
-  response.insert(response.end(), pair.keypoint_response.begin(), pair.keypoint_response.end());
-  pair.keypoint_response = response;
-  colors.insert(colors.end(), pair.keypoint_colors.begin(), pair.keypoint_colors.end());
-  pair.keypoint_colors = colors;
+  // The twins go first: v = front + v.
+  auto prepend = [](auto front, auto& v) {
+    front.insert(front.end(), v.begin(), v.end());
+    v = std::move(front);
+  };
+  prepend(px, pair.keypoints_px);
+  prepend(response, pair.keypoint_response);
+  prepend(colors, pair.keypoint_colors);
   const float nan = std::numeric_limits<float>::quiet_NaN();
-  std::vector<cv::Vec3f> depth(n, cv::Vec3f(nan, nan, nan));
-  depth.insert(depth.end(), pair.keypoint_in_left.begin(), pair.keypoint_in_left.end());
-  pair.keypoint_in_left = depth;
+  prepend(std::vector<cv::Vec3f>(n, cv::Vec3f(nan, nan, nan)), pair.keypoint_in_left);
   for (int& kp : pair.point_keypoint) kp += n;
-  truth.insert(truth.end(), o->scene_point_of_keypoint.begin(), o->scene_point_of_keypoint.end());
-  o->scene_point_of_keypoint = truth;
+  prepend(truth, o->scene_point_of_keypoint);
 }
 
 TEST_F(MapBuilderTest, SnowTwinsDefeatMatchingUnlessTheFallbackSearchesNearThePrediction) {
