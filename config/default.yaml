@@ -263,6 +263,18 @@ propagation:
   # Left-right check: the right point refined back against the left image must land within this
   # of the left point, pixels (< 0: no check).
   max_left_right_difference_px: 0.5
+  # Corners no plane of nearby matches predicts take the disparity of semi-global matching
+  # (cv::StereoSGBM) of the rectified pair instead: matches are sparse where descriptors fail.
+  sgbm_prior: true
+  # The semi-global matching runs at most this wide, pixels (the pair is scaled down to it).
+  sgbm_max_width_px: 640
+  # It searches the matches' 2nd-98th percentile disparities widened by this fraction either way.
+  sgbm_disparity_margin: 0.3
+  # Largest distance of the refined disparity from the semi-global one, pixels.
+  sgbm_max_prediction_error_px: 1
+  # The semi-global disparities over the refinement window must all be matched and lie within
+  # this of the plane through them, pixels: a depth edge or an occlusion fails.
+  sgbm_max_plane_residual_px: 0.5
 
 # Stereo rectification and point undistortion.
 rectification:

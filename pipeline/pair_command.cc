@@ -72,6 +72,8 @@ nlohmann::json PairStatsJson(const PairResult& r) {
   }
   j["propagation"] = {{"corners", r.propagation.corners},
                       {"predicted", r.propagation.predicted},
+                      {"sgbm_predicted", r.propagation.sgbm_predicted},
+                      {"sgbm_matches", r.propagation.sgbm_matches},
                       {"rejected", rejected},
                       {"matches", r.propagation.matches.size()}};
   nlohmann::json by_status = nlohmann::json::object();

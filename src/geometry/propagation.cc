@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 #include <optional>
 
+#include "geometry/dense_stereo.h"
 #include "util/check.h"
 
 namespace reefmesh {
@@ -70,6 +71,69 @@ std::optional<double> PlanePrediction(const std::vector<cv::Point2d>& points,
   return plane[0];
 }
 
+// Semi-global disparity of the rectified pair at a reduced resolution, over the seeds' range
+// widened by the margin; `scale` is the matching resolution over the pair's.
+struct SgbmPrior {
+  cv::Mat disparity16;
+  int min_disparity = 0;
+  double scale = 1.0;
+  // Disparity in the pair's pixels at an image position (frame position + origin): the plane
+  // through the matched disparities of the window around it (`radius_px` in the pair's pixels),
+  // if every one of them is matched and none lies more than max_residual_px off the plane. A
+  // window over a depth edge or an occlusion fails: a window-based refinement is unreliable there.
+  std::optional<double> At(const cv::Point2d& image_pos, int radius_px,
+                           double max_residual_px) const {
+    const int x = static_cast<int>(std::lround(image_pos.x * scale));
+    const int y = static_cast<int>(std::lround(image_pos.y * scale));
+    const int r = std::max(1, static_cast<int>(std::ceil(radius_px * scale)));
+    if (x - r < 0 || y - r < 0 || x + r >= disparity16.cols || y + r >= disparity16.rows)
+      return std::nullopt;
+    // On a full square grid centred on the point the least-squares plane separates:
+    // a = mean, b = sum(u d) / sum(u^2), c = sum(v d) / sum(v^2).
+    double sum = 0, sum_u = 0, sum_v = 0, sum_uu = 0;
+    for (int v = -r; v <= r; ++v) {
+      const int16_t* row = disparity16.ptr<int16_t>(y + v) + x;
+      for (int u = -r; u <= r; ++u) {
+        if (row[u] < 16 * min_disparity) return std::nullopt;  // OpenCV's invalid is below it
+        sum += row[u];
+        sum_u += u * row[u];
+        sum_v += v * row[u];
+        sum_uu += u * u;
+      }
+    }
+    const double n = (2.0 * r + 1) * (2.0 * r + 1);
+    const double a = sum / n, b = sum_u / sum_uu, c = sum_v / sum_uu;
+    const double max_residual16 = max_residual_px * scale * 16;
+    for (int v = -r; v <= r; ++v) {
+      const int16_t* row = disparity16.ptr<int16_t>(y + v) + x;
+      for (int u = -r; u <= r; ++u) {
+        if (std::abs(row[u] - (a + b * u + c * v)) > max_residual16) return std::nullopt;
+      }
+    }
+    return a / (16.0 * scale);
+  }
+};
+
+SgbmPrior ComputeSgbmPrior(const RectifiedPair& pair, std::vector<double> seed_disparity_px,
+                           const PropagationOptions& options) {
+  SgbmPrior prior;
+  prior.scale = std::min(1.0, static_cast<double>(options.sgbm_max_width_px) / pair.left.cols);
+  const auto [lo, hi] = DepthQuantiles(seed_disparity_px, 0.02, 0.98);
+  const double m = options.sgbm_disparity_margin;
+  const double lo_px = std::min(lo * (1 - m), lo * (1 + m)) * prior.scale;
+  const double hi_px = std::max(hi * (1 - m), hi * (1 + m)) * prior.scale;
+  prior.min_disparity = static_cast<int>(std::floor(lo_px));
+  const int num = 16 * std::max(1, static_cast<int>(std::ceil((hi_px - prior.min_disparity) / 16)));
+  cv::Mat left8, right8;
+  for (auto [from, to] : {std::pair{&pair.left, &left8}, std::pair{&pair.right, &right8}}) {
+    cv::Mat small;
+    cv::resize(*from, small, {}, prior.scale, prior.scale, cv::INTER_AREA);
+    small.convertTo(*to, CV_8U);
+  }
+  prior.disparity16 = PaddedSgbmDisparity16(left8, right8, prior.min_disparity, num, {});
+  return prior;
+}
+
 }  // namespace
 
 Status PropagationOptions::Check() const {
@@ -87,6 +151,10 @@ Status PropagationOptions::Check() const {
       CheckPositive("max_prediction_error_px", max_prediction_error_px),
       CheckRange("max_left_right_difference_px", max_left_right_difference_px, -1.0,
                  std::numeric_limits<double>::max()),
+      CheckRange("sgbm_max_width_px", sgbm_max_width_px, 32, 100000),
+      CheckRange("sgbm_disparity_margin", sgbm_disparity_margin, 0.0, 1.0),
+      CheckPositive("sgbm_max_prediction_error_px", sgbm_max_prediction_error_px),
+      CheckPositive("sgbm_max_plane_residual_px", sgbm_max_plane_residual_px),
   });
 }
 
@@ -133,6 +201,27 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
   SubpixelOptions refine = subpixel;
   refine.search_radius_px = options.search_radius_px;
   refine.min_zncc = options.min_zncc;
+  // Refines a predicted corner and keeps it if it is consistent; counts a rejection otherwise.
+  const auto try_match = [&](const cv::Point2d& corner, double prediction, double max_error) {
+    const SubpixelMatch m = RefineDisparity(pair, corner, prediction, refine);
+    bool consistent =
+        m.status == SubpixelStatus::kRefined && std::abs(m.disparity_px - prediction) <= max_error;
+    if (consistent && options.max_left_right_difference_px >= 0) {
+      // The same refinement from the right window back into the left image (the swapped pair
+      // has disparity -d): a match in flat or occluded texture does not come back.
+      const cv::Point2d right(corner.x - m.disparity_px, corner.y + m.vertical_offset_px);
+      const SubpixelMatch back = RefineDisparity(swapped, right, -m.disparity_px, refine);
+      consistent =
+          back.status == SubpixelStatus::kRefined &&
+          std::abs(back.disparity_px + m.disparity_px) <= options.max_left_right_difference_px;
+    }
+    if (consistent) {
+      result.matches.push_back({corner, m.disparity_px, m.vertical_offset_px, m.zncc});
+    } else {
+      ++result.rejected[static_cast<size_t>(m.status)];
+    }
+    return consistent;
+  };
   const double max_d2 = options.max_seed_distance_px * options.max_seed_distance_px;
   std::vector<std::pair<double, int>> near;  // squared distance, seed
   std::vector<int> nearest;
@@ -159,24 +248,9 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
         continue;
       }
       ++result.predicted;
-      const SubpixelMatch m = RefineDisparity(pair, corner, *prediction, refine);
-      bool consistent = m.status == SubpixelStatus::kRefined &&
-                        std::abs(m.disparity_px - *prediction) <= options.max_prediction_error_px;
-      if (consistent && options.max_left_right_difference_px >= 0) {
-        // The same refinement from the right window back into the left image (the swapped pair
-        // has disparity -d): a match in flat or occluded texture does not come back.
-        const cv::Point2d right(corner.x - m.disparity_px, corner.y + m.vertical_offset_px);
-        const SubpixelMatch back = RefineDisparity(swapped, right, -m.disparity_px, refine);
-        consistent =
-            back.status == SubpixelStatus::kRefined &&
-            std::abs(back.disparity_px + m.disparity_px) <= options.max_left_right_difference_px;
-      }
-      if (consistent) {
-        result.matches.push_back({corner, m.disparity_px, m.vertical_offset_px, m.zncc});
-      } else {
-        ++result.rejected[static_cast<size_t>(m.status)];
-      }
+      try_match(corner, *prediction, options.max_prediction_error_px);
     }
+    open.swap(still_open);
     if (result.matches.size() == accepted_before) break;
     // This round's matches seed the next (added after the round, so the order of the corners
     // within a round does not matter).
@@ -186,7 +260,16 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
       points.push_back(m.left_rect);
       disparity.push_back(m.disparity_px);
     }
-    open.swap(still_open);
+  }
+  if (options.sgbm_prior && !open.empty()) {
+    const SgbmPrior prior = ComputeSgbmPrior(pair, seed_disparity_px, options);
+    for (const cv::Point2d& corner : open) {
+      const std::optional<double> d = prior.At(corner + pair.origin, subpixel.window_radius_px,
+                                               options.sgbm_max_plane_residual_px);
+      if (!d) continue;
+      ++result.sgbm_predicted;
+      result.sgbm_matches += try_match(corner, *d, options.sgbm_max_prediction_error_px);
+    }
   }
   return result;
 }

@@ -51,6 +51,20 @@ struct PropagationOptions {
   // Left-right check: the right point, refined back against the left image, must land within
   // this of the left point, pixels (< 0: no check).
   double max_left_right_difference_px = 0.5;
+  // Corners no seed plane predicts (too few seeds near, a depth edge between them) take the
+  // disparity of semi-global matching (cv::StereoSGBM) of the rectified pair instead: seeds are
+  // sparse where descriptors fail, which is where propagation is needed most.
+  bool sgbm_prior = true;
+  // The semi-global matching runs at most this wide, pixels (the pair is scaled down to it).
+  int sgbm_max_width_px = 640;
+  // It searches the seeds' 2nd-98th percentile disparities widened by this fraction either way.
+  double sgbm_disparity_margin = 0.3;
+  // Largest distance of the refined disparity from the semi-global one, pixels: it is coarser
+  // than a seed plane's (matched at a reduced resolution, in whole pixels there).
+  double sgbm_max_prediction_error_px = 1.0;
+  // The semi-global disparities over the refinement window must all be matched and lie within
+  // this of the plane through them, pixels: a depth edge or an occlusion fails.
+  double sgbm_max_plane_residual_px = 0.5;
 
   Status Check() const;
   template <typename V>
@@ -69,6 +83,11 @@ struct PropagationOptions {
     v("min_zncc", min_zncc);
     v("max_prediction_error_px", max_prediction_error_px);
     v("max_left_right_difference_px", max_left_right_difference_px);
+    v("sgbm_prior", sgbm_prior);
+    v("sgbm_max_width_px", sgbm_max_width_px);
+    v("sgbm_disparity_margin", sgbm_disparity_margin);
+    v("sgbm_max_prediction_error_px", sgbm_max_prediction_error_px);
+    v("sgbm_max_plane_residual_px", sgbm_max_plane_residual_px);
   }
 };
 
@@ -84,6 +103,8 @@ struct PropagatedMatch {
 struct PropagationResult {
   int corners = 0;    // corners found away from the seeds
   int predicted = 0;  // of those, with seeds near enough that fit a plane (in any round)
+  int sgbm_predicted = 0;  // of the others, with a semi-global disparity (sgbm_prior)
+  int sgbm_matches = 0;    // matches among those
   // Predicted corners the refinement rejected, by SubpixelStatus (kRefined: refined, but farther
   // than max_prediction_error_px from the prediction or failing the left-right check).
   std::array<int, kSubpixelStatusNames.size()> rejected{};

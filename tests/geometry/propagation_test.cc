@@ -56,6 +56,7 @@ TEST(PropagationTest, GrowsFromSeedsInOneCornerOverASlantedPlane) {
   GridSeeds(plane, 40, 100, 40, 100, 20, seeds, disparity);  // 9 seeds, top left only
   PropagationOptions options;
   options.rounds = 10;
+  options.sgbm_prior = false;  // the seed planes alone
   const PropagationResult r = PropagateMatches(pair, seeds, disparity, options, {});
   ASSERT_GE(r.matches.size(), 100u) << "corners " << r.corners << ", predicted " << r.predicted;
   double farthest_px = 0;
@@ -121,6 +122,90 @@ TEST(PropagationTest, NoPredictionAcrossADepthStep) {
   EXPECT_EQ(PropagateMatches(pair, seeds, disparity, options, {}).predicted, 0);
   options.max_disparity_gradient = 1.0;
   EXPECT_GT(PropagateMatches(pair, seeds, disparity, options, {}).predicted, 0);
+}
+
+// The distance from a point to its nearest seed, pixels.
+double NearestSeedPx(const cv::Point2d& p, const std::vector<cv::Point2d>& seeds) {
+  double nearest = 1e9;
+  for (const cv::Point2d& s : seeds) nearest = std::min(nearest, cv::norm(s - p));
+  return nearest;
+}
+
+TEST(PropagationTest, SemiGlobalPriorReachesCornersNoSeedPredicts) {
+  const SlantedPlane plane;
+  const RectifiedPair pair = plane.Render({320, 200});
+  std::vector<cv::Point2d> seeds;
+  std::vector<double> disparity;
+  GridSeeds(plane, 40, 100, 40, 100, 20, seeds, disparity);  // 9 seeds, top left only
+  PropagationOptions options;
+  options.rounds = 1;
+  options.sgbm_prior = false;
+  const PropagationResult planes = PropagateMatches(pair, seeds, disparity, options, {});
+  for (const PropagatedMatch& m : planes.matches) {
+    EXPECT_LE(NearestSeedPx(m.left_rect, seeds), options.max_seed_distance_px);
+  }
+  options.sgbm_prior = true;
+  const PropagationResult r = PropagateMatches(pair, seeds, disparity, options, {});
+  EXPECT_EQ(r.predicted, planes.predicted);
+  ASSERT_GE(r.sgbm_matches, 200) << "sgbm predicted " << r.sgbm_predicted;
+  EXPECT_EQ(r.matches.size(), planes.matches.size() + r.sgbm_matches);
+  int far = 0;
+  for (const PropagatedMatch& m : r.matches) {
+    EXPECT_NEAR(m.disparity_px, plane.Disparity(m.left_rect), 0.05) << m.left_rect;
+    far += NearestSeedPx(m.left_rect, seeds) > 3 * options.max_seed_distance_px;
+  }
+  EXPECT_GE(far, 100);
+}
+
+TEST(PropagationTest, SemiGlobalPriorLeavesDepthEdgesAlone) {
+  // A square at disparity 22 in front of a wall at 10; seeds on both, away from the edges. Near
+  // the square's sides the refinement window straddles two depths and the occluded strip has no
+  // true match: no propagated point may come from there.
+  const cv::Size size(320, 200);
+  const cv::Rect square(120, 60, 90, 80);
+  const double d_wall = 10, d_square = 22;
+  auto truth = [&](const cv::Point2d& p) { return square.contains(p) ? d_square : d_wall; };
+  // Each surface its own texture, as left pixels: the square's shifted against the wall's.
+  auto texture = [&](double x, double y, bool front) {
+    return front ? SinusoidTexture(x + 37.3, y + 11.1) : SinusoidTexture(x, y);
+  };
+  RectifiedPair pair{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
+  for (int y = 0; y < size.height; ++y) {
+    for (int x = 0; x < size.width; ++x) {
+      pair.left.at<float>(y, x) = static_cast<float>(texture(x, y, square.contains({x, y})));
+      // The right pixel shows the square where the square's left pixel lies inside it.
+      const bool front = square.contains(cv::Point(x + static_cast<int>(d_square), y));
+      const double xl = x + (front ? d_square : d_wall);
+      pair.right.at<float>(y, x) = static_cast<float>(texture(xl, y, front));
+    }
+  }
+  std::vector<cv::Point2d> seeds;
+  std::vector<double> disparity;
+  for (int y = 20; y < size.height - 20; y += 30) {
+    for (int x = 30; x < size.width - 20; x += 30) {
+      const cv::Point2d p(x + 0.5, y + 0.5);
+      cv::Rect grown(square.x - 12, square.y - 12, square.width + 24, square.height + 24);
+      cv::Rect inner(square.x + 12, square.y + 12, square.width - 24, square.height - 24);
+      if (grown.contains(p) && !inner.contains(p)) continue;  // no seed near an edge
+      seeds.push_back(p);
+      disparity.push_back(truth(p));
+    }
+  }
+  PropagationOptions options;
+  options.rounds = 1;
+  options.max_seed_distance_px = 10;  // few seed planes: the prior predicts most corners
+  // Even without the left-right and centre-window checks.
+  options.max_left_right_difference_px = -1;
+  SubpixelOptions subpixel;
+  subpixel.check_center_window = false;
+  const PropagationResult r = PropagateMatches(pair, seeds, disparity, options, subpixel);
+  ASSERT_GE(r.sgbm_matches, 100) << "sgbm predicted " << r.sgbm_predicted;
+  int on_square = 0;
+  for (const PropagatedMatch& m : r.matches) {
+    EXPECT_NEAR(m.disparity_px, truth(m.left_rect), 0.1) << m.left_rect;
+    on_square += square.contains(m.left_rect);
+  }
+  EXPECT_GE(on_square, 20);
 }
 
 TEST(PropagationTest, TooFewSeedsGiveNothing) {
