@@ -247,7 +247,7 @@ propagation:
   max_seed_distance_px: 40
   # Largest residual of those matches from the disparity plane fitted to them, pixels; more (a
   # depth edge, a wrong match): the corner is skipped.
-  max_seed_residual_px: 1
+  max_seed_residual_px: 0.5
   # Steepest disparity plane accepted, |disparity change per pixel| along x and y: steeper is a
   # depth edge between the matches, not a floor.
   max_disparity_gradient: 0.3
@@ -263,6 +263,9 @@ propagation:
   # Left-right check: the right point refined back against the left image must land within this
   # of the left point, pixels (< 0: no check).
   max_left_right_difference_px: 0.5
+  # Shear the right window by the predicted disparity's slope: on a floor seen obliquely the
+  # disparity changes by a few pixels over a window, and an unsheared window no longer correlates.
+  shear_windows: true
   # Corners no plane of nearby matches predicts take the disparity of semi-global matching
   # (cv::StereoSGBM) of the rectified pair instead: matches are sparse where descriptors fail.
   sgbm_prior: true
@@ -273,7 +276,8 @@ propagation:
   # Largest distance of the refined disparity from the semi-global one, pixels.
   sgbm_max_prediction_error_px: 1
   # The semi-global disparities over the refinement window must all be matched and lie within
-  # this of the plane through them, pixels: a depth edge or an occlusion fails.
+  # this of the plane through them, pixels of the matching resolution: a depth edge or an
+  # occlusion fails.
   sgbm_max_plane_residual_px: 0.5
 
 # Stereo rectification and point undistortion.

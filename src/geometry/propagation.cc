@@ -49,13 +49,18 @@ class SeedGrid {
   std::vector<std::vector<int>> cells_;
 };
 
-// Disparity at `at` of the least-squares plane d = a + b x + c y through the seeds, or nullopt
-// when they do not span a plane, one lies more than max_residual from it or it is steeper than
-// max_gradient.
-std::optional<double> PlanePrediction(const std::vector<cv::Point2d>& points,
-                                      const std::vector<double>& disparity,
-                                      const std::vector<int>& seeds, const cv::Point2d& at,
-                                      double max_residual, double max_gradient) {
+// A predicted disparity at a corner and its change per pixel along x and y there.
+struct Prediction {
+  double disparity_px = 0;
+  cv::Vec2d gradient{0, 0};
+};
+
+// The least-squares plane d = a + b x + c y through the seeds at `at`, or nullopt when they do
+// not span a plane, one lies more than max_residual from it or it is steeper than max_gradient.
+std::optional<Prediction> PlanePrediction(const std::vector<cv::Point2d>& points,
+                                          const std::vector<double>& disparity,
+                                          const std::vector<int>& seeds, const cv::Point2d& at,
+                                          double max_residual, double max_gradient) {
   Eigen::MatrixXd a(seeds.size(), 3);
   Eigen::VectorXd b(seeds.size());
   for (size_t k = 0; k < seeds.size(); ++k) {
@@ -68,7 +73,7 @@ std::optional<double> PlanePrediction(const std::vector<cv::Point2d>& points,
   const Eigen::Vector3d plane = qr.solve(b);
   if (std::abs(plane[1]) > max_gradient || std::abs(plane[2]) > max_gradient) return std::nullopt;
   if (((a * plane - b).array().abs() > max_residual).any()) return std::nullopt;
-  return plane[0];
+  return Prediction{plane[0], {plane[1], plane[2]}};
 }
 
 // Semi-global disparity of the rectified pair at a reduced resolution, over the seeds' range
@@ -79,10 +84,11 @@ struct SgbmPrior {
   double scale = 1.0;
   // Disparity in the pair's pixels at an image position (frame position + origin): the plane
   // through the matched disparities of the window around it (`radius_px` in the pair's pixels),
-  // if every one of them is matched and none lies more than max_residual_px off the plane. A
+  // if every one of them is matched and none lies more than max_residual_px (pixels of the
+  // matching resolution, where the semi-global matching's noise lives) off the plane. A
   // window over a depth edge or an occlusion fails: a window-based refinement is unreliable there.
-  std::optional<double> At(const cv::Point2d& image_pos, int radius_px,
-                           double max_residual_px) const {
+  std::optional<Prediction> At(const cv::Point2d& image_pos, int radius_px,
+                               double max_residual_px) const {
     const int x = static_cast<int>(std::lround(image_pos.x * scale));
     const int y = static_cast<int>(std::lround(image_pos.y * scale));
     const int r = std::max(1, static_cast<int>(std::ceil(radius_px * scale)));
@@ -103,14 +109,15 @@ struct SgbmPrior {
     }
     const double n = (2.0 * r + 1) * (2.0 * r + 1);
     const double a = sum / n, b = sum_u / sum_uu, c = sum_v / sum_uu;
-    const double max_residual16 = max_residual_px * scale * 16;
+    const double max_residual16 = max_residual_px * 16;
     for (int v = -r; v <= r; ++v) {
       const int16_t* row = disparity16.ptr<int16_t>(y + v) + x;
       for (int u = -r; u <= r; ++u) {
         if (std::abs(row[u] - (a + b * u + c * v)) > max_residual16) return std::nullopt;
       }
     }
-    return a / (16.0 * scale);
+    // The slope is the same in either resolution's pixels.
+    return Prediction{a / (16.0 * scale), {b / 16.0, c / 16.0}};
   }
 };
 
@@ -202,15 +209,18 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
   refine.search_radius_px = options.search_radius_px;
   refine.min_zncc = options.min_zncc;
   // Refines a predicted corner and keeps it if it is consistent; counts a rejection otherwise.
-  const auto try_match = [&](const cv::Point2d& corner, double prediction, double max_error) {
-    const SubpixelMatch m = RefineDisparity(pair, corner, prediction, refine);
-    bool consistent =
-        m.status == SubpixelStatus::kRefined && std::abs(m.disparity_px - prediction) <= max_error;
+  const auto try_match = [&](const cv::Point2d& corner, const Prediction& p, double max_error) {
+    const cv::Vec2d g = options.shear_windows ? p.gradient : cv::Vec2d(0, 0);
+    const SubpixelMatch m = RefineDisparity(pair, corner, p.disparity_px, refine, g);
+    bool consistent = m.status == SubpixelStatus::kRefined &&
+                      std::abs(m.disparity_px - p.disparity_px) <= max_error;
     if (consistent && options.max_left_right_difference_px >= 0) {
       // The same refinement from the right window back into the left image (the swapped pair
-      // has disparity -d): a match in flat or occluded texture does not come back.
+      // has disparity -d; seen from the right image the slope is -g / (1 - g_x)): a match in
+      // flat or occluded texture does not come back.
       const cv::Point2d right(corner.x - m.disparity_px, corner.y + m.vertical_offset_px);
-      const SubpixelMatch back = RefineDisparity(swapped, right, -m.disparity_px, refine);
+      const cv::Vec2d back_g = -g / (1 - g[0]);
+      const SubpixelMatch back = RefineDisparity(swapped, right, -m.disparity_px, refine, back_g);
       consistent =
           back.status == SubpixelStatus::kRefined &&
           std::abs(back.disparity_px + m.disparity_px) <= options.max_left_right_difference_px;
@@ -235,7 +245,7 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
         const cv::Point2d v = points[i] - corner;
         if (v.dot(v) <= max_d2) near.emplace_back(v.dot(v), i);
       });
-      std::optional<double> prediction;
+      std::optional<Prediction> prediction;
       if (near.size() >= static_cast<size_t>(options.seed_count)) {
         std::partial_sort(near.begin(), near.begin() + options.seed_count, near.end());
         nearest.clear();
@@ -264,8 +274,8 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
   if (options.sgbm_prior && !open.empty()) {
     const SgbmPrior prior = ComputeSgbmPrior(pair, seed_disparity_px, options);
     for (const cv::Point2d& corner : open) {
-      const std::optional<double> d = prior.At(corner + pair.origin, subpixel.window_radius_px,
-                                               options.sgbm_max_plane_residual_px);
+      const std::optional<Prediction> d = prior.At(corner + pair.origin, subpixel.window_radius_px,
+                                                   options.sgbm_max_plane_residual_px);
       if (!d) continue;
       ++result.sgbm_predicted;
       result.sgbm_matches += try_match(corner, *d, options.sgbm_max_prediction_error_px);

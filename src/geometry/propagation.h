@@ -36,7 +36,7 @@ struct PropagationOptions {
   double max_seed_distance_px = 40.0;
   // Largest residual of a seed from the plane fitted to the seeds, pixels; more means a depth
   // edge or a wrong seed, and the corner is skipped.
-  double max_seed_residual_px = 1.0;
+  double max_seed_residual_px = 0.5;
   // Steepest disparity plane accepted, |d disparity / d pixel| along x and y: steeper is a depth
   // edge between the seeds, not a floor (filters.max_disparity_gradient's limit).
   double max_disparity_gradient = 0.3;
@@ -51,6 +51,10 @@ struct PropagationOptions {
   // Left-right check: the right point, refined back against the left image, must land within
   // this of the left point, pixels (< 0: no check).
   double max_left_right_difference_px = 0.5;
+  // Shear the right window by the predicted disparity's slope (of the seed plane or the
+  // semi-global plane): on a floor seen obliquely the disparity changes by a few pixels over a
+  // window, and an unsheared window no longer correlates.
+  bool shear_windows = true;
   // Corners no seed plane predicts (too few seeds near, a depth edge between them) take the
   // disparity of semi-global matching (cv::StereoSGBM) of the rectified pair instead: seeds are
   // sparse where descriptors fail, which is where propagation is needed most.
@@ -63,7 +67,8 @@ struct PropagationOptions {
   // than a seed plane's (matched at a reduced resolution, in whole pixels there).
   double sgbm_max_prediction_error_px = 1.0;
   // The semi-global disparities over the refinement window must all be matched and lie within
-  // this of the plane through them, pixels: a depth edge or an occlusion fails.
+  // this of the plane through them, pixels of the matching resolution (where its noise lives):
+  // a depth edge or an occlusion fails.
   double sgbm_max_plane_residual_px = 0.5;
 
   Status Check() const;
@@ -83,6 +88,7 @@ struct PropagationOptions {
     v("min_zncc", min_zncc);
     v("max_prediction_error_px", max_prediction_error_px);
     v("max_left_right_difference_px", max_left_right_difference_px);
+    v("shear_windows", shear_windows);
     v("sgbm_prior", sgbm_prior);
     v("sgbm_max_width_px", sgbm_max_width_px);
     v("sgbm_disparity_margin", sgbm_disparity_margin);
@@ -101,8 +107,8 @@ struct PropagatedMatch {
 };
 
 struct PropagationResult {
-  int corners = 0;    // corners found away from the seeds
-  int predicted = 0;  // of those, with seeds near enough that fit a plane (in any round)
+  int corners = 0;         // corners found away from the seeds
+  int predicted = 0;       // of those, with seeds near enough that fit a plane (in any round)
   int sgbm_predicted = 0;  // of the others, with a semi-global disparity (sgbm_prior)
   int sgbm_matches = 0;    // matches among those
   // Predicted corners the refinement rejected, by SubpixelStatus (kRefined: refined, but farther

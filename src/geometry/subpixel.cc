@@ -136,6 +136,42 @@ cv::Mat Sample(const cv::Mat& image, cv::Size size, cv::Point2d center) {
   return out;
 }
 
+// A (2r+1)^2 window of the right image for the left window centred at `center` under a disparity
+// that varies over it, d + g[0] u + g[1] v at window offset (u, v), and a vertical offset dy:
+// pixel (u, v) samples (center.x + u - d - g[0] u - g[1] v, center.y + v + dy), bicubic. Every
+// row has the same vertical fraction, so a row is interpolated vertically once over the columns
+// it spans. The caller keeps the window two pixels inside the image.
+cv::Mat SampleSheared(const cv::Mat& image, cv::Point2d center, int r, double d, cv::Vec2d g,
+                      double dy) {
+  const int w = 2 * r + 1;
+  const double y0 = center.y + dy;
+  const int iy = static_cast<int>(std::floor(y0));
+  const std::array<double, 4> wy = CubicWeights(y0 - iy);
+  cv::Mat out(w, w, CV_64F);
+  std::vector<double> line;
+  for (int v = -r; v <= r; ++v) {
+    const double x_first = center.x - r - d + g[0] * r - g[1] * v;  // u = -r
+    const double x_last = center.x + r - d - g[0] * r - g[1] * v;   // u = +r
+    const int c0 = static_cast<int>(std::floor(std::min(x_first, x_last))) - 1;
+    const int c1 = static_cast<int>(std::floor(std::max(x_first, x_last))) + 2;
+    line.assign(c1 - c0 + 1, 0.0);
+    for (int m = 0; m < 4; ++m) {
+      const float* src = image.ptr<float>(std::clamp(iy + v - 1 + m, 0, image.rows - 1));
+      for (int c = c0; c <= c1; ++c) line[c - c0] += wy[m] * src[std::clamp(c, 0, image.cols - 1)];
+    }
+    double* dst = out.ptr<double>(v + r);
+    for (int u = -r; u <= r; ++u) {
+      const double x = center.x + u - d - g[0] * u - g[1] * v;
+      const int ix = static_cast<int>(std::floor(x));
+      const std::array<double, 4> wx = CubicWeights(x - ix);
+      double value = 0;
+      for (int k = 0; k < 4; ++k) value += wx[k] * line[ix - 1 + k - c0];
+      dst[u + r] = value;
+    }
+  }
+  return out;
+}
+
 // Zero-mean normalized cross-correlation of two equal-size windows; `b` may be a column range.
 double Zncc(const cv::Mat& a, const cv::Mat& b) {
   cv::Scalar ma, sa, mb, sb;
@@ -206,23 +242,30 @@ RectifiedPair RectifyPair(const StereoRig& rig, const cv::Mat& left_gray,
 }
 
 SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left_rect_in_frame,
-                              double disparity_px, const SubpixelOptions& options) {
+                              double disparity_px, const SubpixelOptions& options,
+                              cv::Vec2d disparity_gradient) {
   const cv::Point2d left_rect = left_rect_in_frame + pair.origin;  // image coordinates
   options.Check().WithPrefix("subpixel.").ThrowIfInvalid();
   if (pair.left.type() != CV_32FC1 || pair.right.type() != CV_32FC1 ||
       pair.left.size() != pair.right.size()) {
     throw InputError("RefineDisparity: needs a RectifiedPair from RectifyPair");
   }
+  if (!std::isfinite(disparity_gradient[0]) || !std::isfinite(disparity_gradient[1])) {
+    throw InputError("RefineDisparity: the disparity gradient must be finite");
+  }
   SubpixelMatch out;
   out.disparity_px = disparity_px;
   const int r = options.window_radius_px;
   const int s = options.search_radius_px;
+  const cv::Vec2d g = disparity_gradient;
+  const bool sheared = g[0] != 0 || g[1] != 0;
   const cv::Size size = pair.left.size();
   const double x_right = left_rect.x - disparity_px;
   // Two pixels of interpolation support; on the right also the search, the Lucas-Kanade
-  // gradient and up to a pixel of Lucas-Kanade travel (vertically up to the allowed offset).
+  // gradient, up to a pixel of Lucas-Kanade travel (vertically up to the allowed offset) and the
+  // shear of the window.
   const double margin_left = r + 2;
-  const double margin_right = r + s + 4;
+  const double margin_right = r + s + 4 + std::ceil((std::abs(g[0]) + std::abs(g[1])) * r);
   const double margin_y = r + 3 + options.max_vertical_offset_px;
   if (!(left_rect.x - margin_left >= 0 && left_rect.x + margin_left <= size.width - 1 &&
         x_right - margin_right >= 0 && x_right + margin_right <= size.width - 1 &&
@@ -247,15 +290,25 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
     return out;
   }
 
-  // ZNCC at whole-pixel shifts k of the disparity: one strip, a column range per shift. A larger
-  // disparity samples further left, so shift k starts at column s - k.
-  const cv::Mat strip = Sample(pair.right, {w + 2 * s, w}, {x_right, left_rect.y});
-  std::vector<double> score(2 * s + 1);
-  int best = 0;
-  for (int k = -s; k <= s; ++k) {
-    score[k + s] = Zncc(tmpl, strip.colRange(s - k, s - k + w));
-    if (score[k + s] > score[best]) best = k + s;
-  }
+  // ZNCC of a left window of radius `radius` against the right one at whole-pixel shifts k of
+  // disparity `d`, k in [-s, s]. Unsheared: one strip, a column range per shift (a larger
+  // disparity samples further left, so shift k starts at column s - k).
+  const auto search = [&](const cv::Mat& left_window, int radius, double d) {
+    const int n = 2 * radius + 1;
+    std::vector<double> score(2 * s + 1);
+    if (sheared) {
+      for (int k = -s; k <= s; ++k) {
+        score[k + s] = Zncc(left_window, SampleSheared(pair.right, left_rect, radius, d + k, g, 0));
+      }
+    } else {
+      const cv::Mat strip = Sample(pair.right, {n + 2 * s, n}, {left_rect.x - d, left_rect.y});
+      for (int k = -s; k <= s; ++k)
+        score[k + s] = Zncc(left_window, strip.colRange(s - k, s - k + n));
+    }
+    return score;
+  };
+  const std::vector<double> score = search(tmpl, r, disparity_px);
+  const int best = static_cast<int>(std::max_element(score.begin(), score.end()) - score.begin());
   if (best == 0 || best == 2 * s) {
     out.status = SubpixelStatus::kPeakAtBorder;
     out.zncc = score[best];
@@ -274,13 +327,13 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
   auto diverged = [&](double d_now, double dy_now) {
     return std::abs(d_now - d_peak) > 1.0 || std::abs(dy_now) > options.max_vertical_offset_px;
   };
-  if (options.method == SubpixelMethod::kLucasKanade) {
+  if (options.method == SubpixelMethod::kLucasKanade && !sheared) {
     // Solve I_right(x - d - delta, y + dy + eps) = a * T + b for (delta, eps, a, b), linearised:
     // I_right(x - d, y + dy) = delta * I_x - eps * I_y + a * T + b.
     for (int it = 0; it < options.max_iterations; ++it) {
       const cv::Mat p = Sample(pair.right, {w + 2, w + 2}, {left_rect.x - d, left_rect.y + dy});
       Eigen::Matrix4d H = Eigen::Matrix4d::Zero();
-      Eigen::Vector4d g = Eigen::Vector4d::Zero();
+      Eigen::Vector4d b = Eigen::Vector4d::Zero();
       for (int y = 0; y < w; ++y) {
         const double* up = p.ptr<double>(y);
         const double* row = p.ptr<double>(y + 1);
@@ -291,11 +344,11 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
           const double iy = vertical ? 0.5 * (down[x + 1] - up[x + 1]) : 0.0;
           const Eigen::Vector4d a(ix, -iy, t[x], 1.0);
           H += a * a.transpose();
-          g += a * row[x + 1];
+          b += a * row[x + 1];
         }
       }
       if (!vertical) H(1, 1) = 1.0;  // pins eps to 0
-      const Eigen::Vector4d theta = H.ldlt().solve(g);
+      const Eigen::Vector4d theta = H.ldlt().solve(b);
       if (!theta.allFinite()) break;
       d += theta[0];
       dy += theta[1];
@@ -308,10 +361,13 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
     }
   }
   cv::Mat warped;
-  if (options.method == SubpixelMethod::kAffineLucasKanade) {
+  if (options.method == SubpixelMethod::kAffineLucasKanade ||
+      (options.method == SubpixelMethod::kLucasKanade && sheared)) {
     // The disparity varies over a slanted surface: d(u, v) = d + gx * u + gy * v at window offset
     // (u, v). Solve I_right(x - d(u, v)) = a * T + b for the increments of (d, gx, gy) and a, b.
-    double gx = 0, gy = 0;
+    // Lucas-Kanade of a sheared window keeps the given slant and solves for d only.
+    const bool free_slant = options.method == SubpixelMethod::kAffineLucasKanade;
+    double gx = g[0], gy = g[1];
     warped.create(w, w, CV_64F);
     cv::Mat grad_x(w, w, CV_64F), grad_y(w, w, CV_64F);
     for (int it = 0; it <= options.max_iterations; ++it) {
@@ -329,19 +385,22 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
       if (it == options.max_iterations) break;  // the last pass only samples the final warp
       using Vector6d = Eigen::Matrix<double, 6, 1>;
       Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
-      Vector6d g = Vector6d::Zero();
+      Vector6d b = Vector6d::Zero();
       for (int v = -r; v <= r; ++v) {
         for (int u = -r; u <= r; ++u) {
           const double ix = grad_x.at<double>(v + r, u + r);
           const double iy = vertical ? grad_y.at<double>(v + r, u + r) : 0.0;
           Vector6d a;
-          a << ix, ix * u, ix * v, -iy, tmpl.at<double>(v + r, u + r), 1.0;
+          a << ix, free_slant ? ix * u : 0.0, free_slant ? ix * v : 0.0, -iy,
+              tmpl.at<double>(v + r, u + r), 1.0;
           H += a * a.transpose();
-          g += a * warped.at<double>(v + r, u + r);
+          b += a * warped.at<double>(v + r, u + r);
         }
       }
-      if (!vertical) H(3, 3) = 1.0;  // pins the vertical offset
-      const Vector6d theta = H.ldlt().solve(g);
+      // Pinned parameters get a unit diagonal and no gradient: their increment is 0.
+      if (!vertical) H(3, 3) = 1.0;
+      if (!free_slant) H(1, 1) = H(2, 2) = 1.0;
+      const Vector6d theta = H.ldlt().solve(b);
       if (!theta.allFinite()) break;
       d += theta[0];
       gx += theta[1];
@@ -367,14 +426,16 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
     // not be the one at the point. A small centred window must find the same disparity.
     const int rc = options.center_window_radius_px, wc = 2 * rc + 1;
     const cv::Mat small = Sample(pair.left, {wc, wc}, left_rect);
-    const cv::Mat small_strip =
-        Sample(pair.right, {wc + 2 * s, wc}, {left_rect.x - d, left_rect.y + dy});
-    std::vector<double> c(2 * s + 1);
-    int k_best = 0;
-    for (int k = -s; k <= s; ++k) {
-      c[k + s] = Zncc(small, small_strip.colRange(s - k, s - k + wc));
-      if (c[k + s] > c[k_best]) k_best = k + s;
+    std::vector<double> c;
+    if (sheared || dy != 0) {
+      c.resize(2 * s + 1);
+      for (int k = -s; k <= s; ++k) {
+        c[k + s] = Zncc(small, SampleSheared(pair.right, left_rect, rc, d + k, g, dy));
+      }
+    } else {
+      c = search(small, rc, d);
     }
+    const int k_best = static_cast<int>(std::max_element(c.begin(), c.end()) - c.begin());
     double small_d = d + (k_best - s);
     if (k_best > 0 && k_best < 2 * s) {
       const double curv = c[k_best - 1] - 2 * c[k_best] + c[k_best + 1];

@@ -155,8 +155,12 @@ struct SubpixelMatch {
 };
 
 // Refines the disparity of one match whose left point is `left_rect` (rectified pixels of the
-// frame; pair.origin is added to sample the images).
+// frame; pair.origin is added to sample the images). `disparity_gradient`: the change of the
+// disparity per pixel along x and y over the window where it is known (a slanted floor), so that
+// the right window is sheared to match; method lucas_kanade then keeps it, affine_lucas_kanade
+// starts from it.
 SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left_rect,
-                              double disparity_px, const SubpixelOptions& options);
+                              double disparity_px, const SubpixelOptions& options,
+                              cv::Vec2d disparity_gradient = {0, 0});
 
 }  // namespace reefmesh

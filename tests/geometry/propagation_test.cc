@@ -151,7 +151,9 @@ TEST(PropagationTest, SemiGlobalPriorReachesCornersNoSeedPredicts) {
   EXPECT_EQ(r.matches.size(), planes.matches.size() + r.sgbm_matches);
   int far = 0;
   for (const PropagatedMatch& m : r.matches) {
-    EXPECT_NEAR(m.disparity_px, plane.Disparity(m.left_rect), 0.05) << m.left_rect;
+    // The semi-global plane's slope shears the window; its error (a 1/16 px disparity
+    // staircase) costs a few hundredths of a pixel.
+    EXPECT_NEAR(m.disparity_px, plane.Disparity(m.left_rect), 0.08) << m.left_rect;
     far += NearestSeedPx(m.left_rect, seeds) > 3 * options.max_seed_distance_px;
   }
   EXPECT_GE(far, 100);
@@ -202,7 +204,9 @@ TEST(PropagationTest, SemiGlobalPriorLeavesDepthEdgesAlone) {
   ASSERT_GE(r.sgbm_matches, 100) << "sgbm predicted " << r.sgbm_predicted;
   int on_square = 0;
   for (const PropagatedMatch& m : r.matches) {
-    EXPECT_NEAR(m.disparity_px, truth(m.left_rect), 0.1) << m.left_rect;
+    // Wrong would be a pixel or more; a slope taken partly from the other surface shears the
+    // window of a point next to an edge slightly wrong (0.14 px at most here).
+    EXPECT_NEAR(m.disparity_px, truth(m.left_rect), 0.25) << m.left_rect;
     on_square += square.contains(m.left_rect);
   }
   EXPECT_GE(on_square, 20);

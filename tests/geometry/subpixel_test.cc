@@ -43,6 +43,36 @@ TEST(SubpixelTest, RecoversSubpixelDisparityFromAWrongStart) {
   }
 }
 
+TEST(SubpixelTest, ShearedWindowMatchesAFloorSeenObliquely) {
+  // Disparity d(x, y) = a + gy y: a floor whose disparity grows by 0.35 px per row (the real
+  // FLSea pair's is 0.38), so it changes by 3.5 px over an 11-pixel window.
+  const double a = 4.0, gy = 0.35;
+  const cv::Size size(200, 120);
+  RectifiedPair pair{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
+  for (int y = 0; y < size.height; ++y) {
+    for (int x = 0; x < size.width; ++x) {
+      pair.left.at<float>(y, x) = static_cast<float>(SinusoidTexture(x, y));
+      pair.right.at<float>(y, x) = static_cast<float>(SinusoidTexture(x + a + gy * y, y));
+    }
+  }
+  SubpixelOptions o;
+  o.min_zncc = 0.95;
+  int unsheared_refined = 0;
+  for (const cv::Point2d left : {cv::Point2d(100.3, 60.7), cv::Point2d(60, 40.2),
+                                 cv::Point2d(140.5, 80), cv::Point2d(80.25, 70.5)}) {
+    const double d_true = a + gy * left.y;
+    const SubpixelMatch m = RefineDisparity(pair, left, d_true + 0.6, o, {0.0, gy});
+    ASSERT_EQ(m.status, SubpixelStatus::kRefined) << left;
+    EXPECT_NEAR(m.disparity_px, d_true, 0.02) << left;
+    EXPECT_GT(m.zncc, 0.99);
+    // The same window unsheared: the rows disagree by up to 1.75 px either way.
+    const SubpixelMatch flat = RefineDisparity(pair, left, d_true + 0.6, o);
+    unsheared_refined += flat.status == SubpixelStatus::kRefined;
+  }
+  EXPECT_EQ(unsheared_refined, 0);
+  EXPECT_THROW(RefineDisparity(pair, {100, 60}, 20, o, {NAN, 0.0}), InputError);
+}
+
 TEST(SubpixelTest, ToleratesGainAndOffsetBetweenViews) {
   RectifiedPair pair = ShiftedPair(9.6);
   pair.right = pair.right * 0.7 + 25.0;

@@ -89,10 +89,11 @@ TEST_P(MiddleburyPairTest, DefaultPipelineMatchesGroundTruthDepth) {
   if (pair.name == "tsukuba") {
     EXPECT_GE(share1px, 0.95);  // whole-pixel ground truth only
   } else if (pair.name == "venus") {
-    // Goal 0.5% median is not met yet (0.686% measured): guard against regressions only.
+    // Goal 0.5% median is not met yet (0.584% measured since the sheared propagation windows,
+    // 0.70% before): guard against regressions only.
     std::printf("[ pair     ] venus median goal 0.5%%: %s\n",
                 s.median_error <= 0.005 ? "met" : "NOT met");
-    EXPECT_LE(s.median_error, 0.0075);
+    EXPECT_LE(s.median_error, 0.0062);
     EXPECT_GE(share5, 0.98);
   } else {
     EXPECT_LE(s.median_error, 0.005);
@@ -206,7 +207,9 @@ namespace {
 // The defaults are chosen by correct points (within 5% of ground-truth depth), not by matches:
 // this prints the comparison of docs/pair.md and checks that no single change of a default
 // stage gives more correct points over the Middlebury scenes with sub-pixel ground truth while
-// keeping the accuracy goal (>= 98% of points within 5% in every scene) with a margin.
+// keeping the accuracy goals of issue 3: >= 98% of points within 5% in every scene (with a
+// margin), and a median error <= 0.5% in every scene where the defaults reach it (more points
+// bought with a median over the goal are not better points).
 TEST(PairDefaultsStudy, DefaultsGiveTheMostCorrectPoints) {
   struct Variant {
     std::string name;
@@ -234,6 +237,8 @@ TEST(PairDefaultsStudy, DefaultsGiveTheMostCorrectPoints) {
   // method (issue 3 asks which of its two readings the default takes, not whether to drop it).
   const std::set<std::string> not_candidates = {"outlier_rule=off"};
   constexpr double kGoalMargin = 0.0025;
+  constexpr double kMedianGoal = 0.005;
+  std::set<std::string> default_meets_median;  // scenes
   std::map<std::string, int> correct;
   std::map<std::string, bool> meets_goal;
   for (const Variant& v : variants) {
@@ -248,12 +253,16 @@ TEST(PairDefaultsStudy, DefaultsGiveTheMostCorrectPoints) {
       // The goal with a margin: a scene's share moves by a quarter point between settings that
       // are equivalent elsewhere (docs/pair.md), and unseen pairs will differ more.
       if (s.within_5pct < (0.98 + kGoalMargin) * s.compared) meets_goal[v.name] = false;
+      if (v.name == "default" && s.median_error <= kMedianGoal)
+        default_meets_median.insert(pair.name);
+      if (default_meets_median.count(pair.name) && s.median_error > kMedianGoal)
+        meets_goal[v.name] = false;
       line += " " + pair.name + " " + std::to_string(s.within_5pct) + "/" +
               std::to_string(s.compared) + " (median " +
               std::to_string(100 * s.median_error).substr(0, 5) + "%)";
     }
     std::printf("[ defaults ] %-20s correct %4d%s:%s\n", v.name.c_str(), correct[v.name],
-                meets_goal[v.name] ? "" : " (misses 98.25%)", line.c_str());
+                meets_goal[v.name] ? "" : " (misses a goal)", line.c_str());
   }
   EXPECT_TRUE(meets_goal["default"]);
   // neighbours and subpixel.on_enhanced were chosen on other data (the hazy synthetic pairs and
