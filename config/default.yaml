@@ -232,9 +232,12 @@ filters:
 propagation:
   # Add propagated corner matches.
   enabled: true
-  # Find and match the corners on the enhanced images the features were found on, instead of the
-  # images filters.subpixel refines on.
+  # Find the corners on the enhanced left image the features were found on, instead of the
+  # image filters.subpixel refines on: in haze it has many more.
   on_enhanced: true
+  # Match them (and run the semi-global prior) on the enhanced pair too, instead of the images
+  # filters.subpixel refines on (CLAHE maps the two views differently).
+  match_on_enhanced: false
   # Most corners taken from the rectified left image (strongest first).
   max_corners: 6000
   # Corner quality relative to the strongest corner (cv::goodFeaturesToTrack qualityLevel).

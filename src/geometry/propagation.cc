@@ -169,12 +169,17 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
                                    const std::vector<cv::Point2d>& seed_left_rect,
                                    const std::vector<double>& seed_disparity_px,
                                    const PropagationOptions& options,
-                                   const SubpixelOptions& subpixel) {
+                                   const SubpixelOptions& subpixel, const cv::Mat& corner_image) {
   options.Check().WithPrefix("propagation.").ThrowIfInvalid();
   if (seed_left_rect.size() != seed_disparity_px.size()) {
     throw InputError("PropagateMatches: " + std::to_string(seed_left_rect.size()) +
                      " seed points and " + std::to_string(seed_disparity_px.size()) +
                      " disparities; need one per seed");
+  }
+  if (!corner_image.empty() && corner_image.size() != pair.left.size()) {
+    throw InputError("PropagateMatches: the corner image is " + std::to_string(corner_image.cols) +
+                     "x" + std::to_string(corner_image.rows) + " but the pair is " +
+                     std::to_string(pair.left.cols) + "x" + std::to_string(pair.left.rows));
   }
   PropagationResult result;
   if (seed_left_rect.size() < static_cast<size_t>(options.seed_count) || pair.left.empty())
@@ -188,8 +193,9 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
   for (size_t i = 0; i < points.size(); ++i) grid.Add(points[i], static_cast<int>(i));
 
   std::vector<cv::Point2f> found;
-  cv::goodFeaturesToTrack(pair.left, found, options.max_corners, options.corner_quality,
-                          options.min_distance_px, pair.left_content);
+  cv::goodFeaturesToTrack(corner_image.empty() ? pair.left : corner_image, found,
+                          options.max_corners, options.corner_quality, options.min_distance_px,
+                          pair.left_content);
   const double min_d2 = options.min_distance_px * options.min_distance_px;
   std::vector<cv::Point2d> open;  // corners away from every seed, not yet matched
   for (const cv::Point2f& c : found) {

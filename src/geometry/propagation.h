@@ -21,9 +21,13 @@ namespace reefmesh {
 struct PropagationOptions {
   // Add propagated corner matches to a calibrated pair's points.
   bool enabled = true;
-  // Find and match the corners on the enhanced images the features were found on (the pair
-  // pipeline reads this) instead of the images the sub-pixel stage refines on.
+  // Find the corners on the enhanced left image the features were found on (the pair pipeline
+  // reads this) instead of the image the sub-pixel stage refines on: in haze it has many more.
   bool on_enhanced = true;
+  // Match them (and run the semi-global prior) on the enhanced pair too, instead of the images
+  // the sub-pixel stage refines on (the pair pipeline reads this). Off: CLAHE maps the two views
+  // differently, as for the sub-pixel stage.
+  bool match_on_enhanced = false;
   // Most corners taken from the rectified left image (strongest first).
   int max_corners = 6000;
   // Corner quality relative to the strongest corner (cv::goodFeaturesToTrack qualityLevel).
@@ -76,6 +80,7 @@ struct PropagationOptions {
   void Visit(V& v) {
     v("enabled", enabled);
     v("on_enhanced", on_enhanced);
+    v("match_on_enhanced", match_on_enhanced);
     v("max_corners", max_corners);
     v("corner_quality", corner_quality);
     v("min_distance_px", min_distance_px);
@@ -119,12 +124,14 @@ struct PropagationResult {
 
 // `seed_left_rect` / `seed_disparity_px`: the pair's kept (refined) matches in rectified
 // pixels. `subpixel` gives the window, the refinement method and the depth-edge check; its
-// search radius and min_zncc are replaced by the propagation's. Deterministic (no randomness).
+// search radius and min_zncc are replaced by the propagation's. `corner_image`: the rectified
+// left image to find corners in (same geometry as pair.left), empty: pair.left. Deterministic.
 // Throws InputError for options failing Check() or seed vectors of unequal length.
 PropagationResult PropagateMatches(const RectifiedPair& pair,
                                    const std::vector<cv::Point2d>& seed_left_rect,
                                    const std::vector<double>& seed_disparity_px,
                                    const PropagationOptions& options,
-                                   const SubpixelOptions& subpixel);
+                                   const SubpixelOptions& subpixel,
+                                   const cv::Mat& corner_image = {});
 
 }  // namespace reefmesh

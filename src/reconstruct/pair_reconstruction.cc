@@ -229,16 +229,20 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
 
   if (options.propagation.enabled && options.filters.subpixel.enabled) {
     StageTimer t_prop;
-    const RectifiedPair* on = &rectified;
+    // The corners come from the enhanced left image (many more in haze); they are matched on the
+    // enhanced pair or on the sub-pixel stage's images (propagation.match_on_enhanced).
     RectifiedPair enhanced;
-    if (options.propagation.on_enhanced && !options.filters.subpixel.on_enhanced &&
-        !left_enhanced.empty()) {
+    const bool need_enhanced = options.propagation.on_enhanced &&
+                               !options.filters.subpixel.on_enhanced && !left_enhanced.empty();
+    if (need_enhanced) {
       enhanced = rectifier ? rectifier->Rectify(left_enhanced, right_enhanced)
                            : RectifyPair(*rig, left_enhanced, right_enhanced);
-      on = &enhanced;
     }
-    r.propagation = PropagateMatches(*on, rig->LeftToRectified(r.left_px), seed_disparity,
-                                     options.propagation, options.filters.subpixel);
+    const RectifiedPair& match_on =
+        need_enhanced && options.propagation.match_on_enhanced ? enhanced : rectified;
+    r.propagation = PropagateMatches(match_on, rig->LeftToRectified(r.left_px), seed_disparity,
+                                     options.propagation, options.filters.subpixel,
+                                     need_enhanced ? enhanced.left : cv::Mat());
     std::vector<cv::Point2d> left_rect, right_rect;
     for (const PropagatedMatch& m : r.propagation.matches) {
       left_rect.push_back(m.left_rect);

@@ -212,6 +212,39 @@ TEST(PropagationTest, SemiGlobalPriorLeavesDepthEdgesAlone) {
   EXPECT_GE(on_square, 20);
 }
 
+TEST(PropagationTest, CornersComeFromTheCornerImage) {
+  // Corners are found in `corner_image` (the enhanced left image) and matched on the pair: a
+  // corner image with four bright squares gives corners at their corners only.
+  const SlantedPlane plane;
+  const RectifiedPair pair = plane.Render({320, 200});
+  std::vector<cv::Point2d> seeds;
+  std::vector<double> disparity;
+  GridSeeds(plane, 30, 300, 30, 180, 20, seeds, disparity);
+  cv::Mat corner_image(pair.left.size(), CV_32F, cv::Scalar(0));
+  const std::vector<cv::Rect> squares = {
+      {62, 52, 20, 20}, {182, 52, 20, 20}, {62, 122, 20, 20}, {182, 122, 20, 20}};
+  for (const cv::Rect& r : squares) corner_image(r).setTo(255);
+  PropagationOptions options;
+  options.sgbm_prior = false;
+  const PropagationResult r = PropagateMatches(pair, seeds, disparity, options, {}, corner_image);
+  EXPECT_GT(r.matches.size(), 0u);
+  EXPECT_LE(r.corners, 16);
+  for (const PropagatedMatch& m : r.matches) {
+    bool at_a_square_corner = false;
+    for (const cv::Rect& q : squares) {
+      for (const cv::Point2d c :
+           {cv::Point2d(q.x, q.y), cv::Point2d(q.br().x - 1, q.y), cv::Point2d(q.x, q.br().y - 1),
+            cv::Point2d(q.br() - cv::Point(1, 1))}) {
+        at_a_square_corner = at_a_square_corner || cv::norm(c - m.left_rect) <= 2;
+      }
+    }
+    EXPECT_TRUE(at_a_square_corner) << m.left_rect;
+    EXPECT_NEAR(m.disparity_px, plane.Disparity(m.left_rect), 0.05);
+  }
+  EXPECT_THROW(PropagateMatches(pair, seeds, disparity, options, {}, cv::Mat(10, 10, CV_32F)),
+               InputError);
+}
+
 TEST(PropagationTest, TooFewSeedsGiveNothing) {
   const SlantedPlane plane;
   const RectifiedPair pair = plane.Render({160, 120});

@@ -232,6 +232,8 @@ TEST(PairDefaultsStudy, DefaultsGiveTheMostCorrectPoints) {
       {"sift_upsample=false", [](PairOptions& o) { o.features.sift.upsample = false; }},
       {"propagation=off", [](PairOptions& o) { o.propagation.enabled = false; }},
       {"propagation_on_originals", [](PairOptions& o) { o.propagation.on_enhanced = false; }},
+      {"propagation_match_on_enhanced",
+       [](PairOptions& o) { o.propagation.match_on_enhanced = true; }},
   };
   // Reported, not candidates: without the paper's rule the pipeline is no longer the paper's
   // method (issue 3 asks which of its two readings the default takes, not whether to drop it).
