@@ -274,14 +274,19 @@ propagation:
   sgbm_prior: true
   # The semi-global matching runs at most this wide, pixels (the pair is scaled down to it).
   sgbm_max_width_px: 640
-  # It searches the matches' 2nd-98th percentile disparities widened by this fraction either way.
-  sgbm_disparity_margin: 0.3
+  # The matches' 2nd-98th percentile disparities widened by this fraction either way: the range
+  # the semi-global matching searches and the uniqueness check scans.
+  disparity_range_margin: 0.3
   # Largest distance of the refined disparity from the semi-global one, pixels.
   sgbm_max_prediction_error_px: 1
   # The semi-global disparities over the refinement window must all be matched and lie within
   # this of the plane through them, pixels of the matching resolution: a depth edge or an
   # occlusion fails.
   sgbm_max_plane_residual_px: 0.5
+  # A match the semi-global prior predicted must correlate better than at every other whole
+  # disparity of that range (beyond search_radius_px) by this much ZNCC: on a repeated pattern
+  # semi-global matching can settle one period off (< 0: no check).
+  min_uniqueness_margin: 0.05
 
 # Stereo rectification and point undistortion.
 rectification:

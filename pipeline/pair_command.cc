@@ -74,6 +74,7 @@ nlohmann::json PairStatsJson(const PairResult& r) {
                       {"predicted", r.propagation.predicted},
                       {"sgbm_predicted", r.propagation.sgbm_predicted},
                       {"sgbm_matches", r.propagation.sgbm_matches},
+                      {"not_unique", r.propagation.not_unique},
                       {"rejected", rejected},
                       {"matches", r.propagation.matches.size()}};
   nlohmann::json by_status = nlohmann::json::object();

@@ -28,7 +28,7 @@ reefmesh_test(features_test SOURCES ${FEATURES_TEST_SOURCES} DEPS reefmesh_featu
 reefmesh_test(geometry_test SOURCES ${GEOMETRY_TEST_SOURCES} DEPS reefmesh_geometry opencv_imgcodecs)
 reefmesh_test(mesh_test SOURCES ${MESH_TEST_SOURCES} DEPS reefmesh_mesh opencv_imgcodecs)
 
-reefmesh_test(reconstruct_test SOURCES reconstruct/pair_reconstruction_test.cc DEPS reefmesh_reconstruct opencv_imgcodecs)
+reefmesh_test(reconstruct_test SOURCES reconstruct/pair_reconstruction_test.cc DEPS reefmesh_reconstruct reefmesh_io opencv_imgcodecs opencv_calib3d opencv_imgproc)
 
 # The growing map of issue 7: registration, bundle adjustment, fusion; its per-pair checkpoint.
 reefmesh_test(sfm_test SOURCES sfm/map_builder_test.cc DEPS reefmesh_sfm)

@@ -121,14 +121,19 @@ struct SgbmPrior {
   }
 };
 
-SgbmPrior ComputeSgbmPrior(const RectifiedPair& pair, std::vector<double> seed_disparity_px,
+// The seeds' 2nd-98th percentile disparities widened by `margin` either way, pixels: the range
+// the semi-global prior searches and the uniqueness check scans.
+std::pair<double, double> DisparityRange(std::vector<double> seed_disparity_px, double margin) {
+  const auto [lo, hi] = DepthQuantiles(seed_disparity_px, 0.02, 0.98);
+  return {std::min(lo * (1 - margin), lo * (1 + margin)),
+          std::max(hi * (1 - margin), hi * (1 + margin))};
+}
+
+SgbmPrior ComputeSgbmPrior(const RectifiedPair& pair, std::pair<double, double> range_px,
                            const PropagationOptions& options) {
   SgbmPrior prior;
   prior.scale = std::min(1.0, static_cast<double>(options.sgbm_max_width_px) / pair.left.cols);
-  const auto [lo, hi] = DepthQuantiles(seed_disparity_px, 0.02, 0.98);
-  const double m = options.sgbm_disparity_margin;
-  const double lo_px = std::min(lo * (1 - m), lo * (1 + m)) * prior.scale;
-  const double hi_px = std::max(hi * (1 - m), hi * (1 + m)) * prior.scale;
+  const double lo_px = range_px.first * prior.scale, hi_px = range_px.second * prior.scale;
   prior.min_disparity = static_cast<int>(std::floor(lo_px));
   const int num = 16 * std::max(1, static_cast<int>(std::ceil((hi_px - prior.min_disparity) / 16)));
   cv::Mat left8, right8;
@@ -159,9 +164,10 @@ Status PropagationOptions::Check() const {
       CheckRange("max_left_right_difference_px", max_left_right_difference_px, -1.0,
                  std::numeric_limits<double>::max()),
       CheckRange("sgbm_max_width_px", sgbm_max_width_px, 32, 100000),
-      CheckRange("sgbm_disparity_margin", sgbm_disparity_margin, 0.0, 1.0),
+      CheckRange("disparity_range_margin", disparity_range_margin, 0.0, 1.0),
       CheckPositive("sgbm_max_prediction_error_px", sgbm_max_prediction_error_px),
       CheckPositive("sgbm_max_plane_residual_px", sgbm_max_plane_residual_px),
+      CheckRange("min_uniqueness_margin", min_uniqueness_margin, -1.0, 2.0),
   });
 }
 
@@ -214,8 +220,12 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
   SubpixelOptions refine = subpixel;
   refine.search_radius_px = options.search_radius_px;
   refine.min_zncc = options.min_zncc;
-  // Refines a predicted corner and keeps it if it is consistent; counts a rejection otherwise.
-  const auto try_match = [&](const cv::Point2d& corner, const Prediction& p, double max_error) {
+  // Refines a predicted corner: the match if it is consistent (and, where asked, unique), else
+  // counts why not.
+  const std::pair<double, double> range_px =
+      DisparityRange(seed_disparity_px, options.disparity_range_margin);
+  const auto try_match = [&](const cv::Point2d& corner, const Prediction& p, double max_error,
+                             bool check_uniqueness) {
     const cv::Vec2d g = options.shear_windows ? p.gradient : cv::Vec2d(0, 0);
     const SubpixelMatch m = RefineDisparity(pair, corner, p.disparity_px, refine, g);
     bool consistent = m.status == SubpixelStatus::kRefined &&
@@ -231,12 +241,22 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
           back.status == SubpixelStatus::kRefined &&
           std::abs(back.disparity_px + m.disparity_px) <= options.max_left_right_difference_px;
     }
-    if (consistent) {
-      result.matches.push_back({corner, m.disparity_px, m.vertical_offset_px, m.zncc});
-    } else {
+    if (!consistent) {
       ++result.rejected[static_cast<size_t>(m.status)];
+      return std::optional<PropagatedMatch>();
     }
-    return consistent;
+    if (check_uniqueness && options.min_uniqueness_margin >= 0) {
+      // A repeated pattern correlates about as well one period away, and semi-global matching
+      // may settle on the wrong period where no seed is near.
+      const double elsewhere =
+          BestZnccElsewhere(pair, corner, subpixel.window_radius_px, range_px.first,
+                            range_px.second, m.disparity_px, options.search_radius_px, g);
+      if (elsewhere > m.zncc - options.min_uniqueness_margin) {
+        ++result.not_unique;
+        return std::optional<PropagatedMatch>();
+      }
+    }
+    return std::optional<PropagatedMatch>({corner, m.disparity_px, m.vertical_offset_px, m.zncc});
   };
   const double max_d2 = options.max_seed_distance_px * options.max_seed_distance_px;
   std::vector<std::pair<double, int>> near;  // squared distance, seed
@@ -264,7 +284,8 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
         continue;
       }
       ++result.predicted;
-      try_match(corner, *prediction, options.max_prediction_error_px);
+      if (const auto m = try_match(corner, *prediction, options.max_prediction_error_px, false))
+        result.matches.push_back(*m);
     }
     open.swap(still_open);
     if (result.matches.size() == accepted_before) break;
@@ -278,13 +299,16 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
     }
   }
   if (options.sgbm_prior && !open.empty()) {
-    const SgbmPrior prior = ComputeSgbmPrior(pair, seed_disparity_px, options);
+    const SgbmPrior prior = ComputeSgbmPrior(pair, range_px, options);
     for (const cv::Point2d& corner : open) {
       const std::optional<Prediction> d = prior.At(corner + pair.origin, subpixel.window_radius_px,
                                                    options.sgbm_max_plane_residual_px);
       if (!d) continue;
       ++result.sgbm_predicted;
-      result.sgbm_matches += try_match(corner, *d, options.sgbm_max_prediction_error_px);
+      if (const auto m = try_match(corner, *d, options.sgbm_max_prediction_error_px, true)) {
+        result.matches.push_back(*m);
+        ++result.sgbm_matches;
+      }
     }
   }
   return result;

@@ -65,8 +65,9 @@ struct PropagationOptions {
   bool sgbm_prior = true;
   // The semi-global matching runs at most this wide, pixels (the pair is scaled down to it).
   int sgbm_max_width_px = 640;
-  // It searches the seeds' 2nd-98th percentile disparities widened by this fraction either way.
-  double sgbm_disparity_margin = 0.3;
+  // The seeds' 2nd-98th percentile disparities widened by this fraction either way: the range
+  // the semi-global matching searches and the uniqueness check scans.
+  double disparity_range_margin = 0.3;
   // Largest distance of the refined disparity from the semi-global one, pixels: it is coarser
   // than a seed plane's (matched at a reduced resolution, in whole pixels there).
   double sgbm_max_prediction_error_px = 1.0;
@@ -74,6 +75,11 @@ struct PropagationOptions {
   // this of the plane through them, pixels of the matching resolution (where its noise lives):
   // a depth edge or an occlusion fails.
   double sgbm_max_plane_residual_px = 0.5;
+  // A match the semi-global prior predicted must correlate better than at every other whole
+  // disparity of that range (farther than search_radius_px from it) by this much ZNCC: on a
+  // repeated pattern (a chessboard, regular coral) semi-global matching can settle one period
+  // off, and no seed is near to vouch for it (< 0: no check).
+  double min_uniqueness_margin = 0.05;
 
   Status Check() const;
   template <typename V>
@@ -96,9 +102,10 @@ struct PropagationOptions {
     v("shear_windows", shear_windows);
     v("sgbm_prior", sgbm_prior);
     v("sgbm_max_width_px", sgbm_max_width_px);
-    v("sgbm_disparity_margin", sgbm_disparity_margin);
+    v("disparity_range_margin", disparity_range_margin);
     v("sgbm_max_prediction_error_px", sgbm_max_prediction_error_px);
     v("sgbm_max_plane_residual_px", sgbm_max_plane_residual_px);
+    v("min_uniqueness_margin", min_uniqueness_margin);
   }
 };
 
@@ -116,6 +123,7 @@ struct PropagationResult {
   int predicted = 0;       // of those, with seeds near enough that fit a plane (in any round)
   int sgbm_predicted = 0;  // of the others, with a semi-global disparity (sgbm_prior)
   int sgbm_matches = 0;    // matches among those
+  int not_unique = 0;      // SGBM-predicted corners refined and consistent, but as good elsewhere
   // Predicted corners the refinement rejected, by SubpixelStatus (kRefined: refined, but farther
   // than max_prediction_error_px from the prediction or failing the left-right check).
   std::array<int, kSubpixelStatusNames.size()> rejected{};

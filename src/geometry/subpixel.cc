@@ -454,4 +454,76 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
   return out;
 }
 
+double BestZnccElsewhere(const RectifiedPair& pair, const cv::Point2d& left_rect_in_frame,
+                         int radius_px, double d_min_px, double d_max_px, double d_center_px,
+                         double exclude_px, cv::Vec2d disparity_gradient) {
+  const cv::Point2d left_rect = left_rect_in_frame + pair.origin;
+  const int r = radius_px, w = 2 * r + 1, n = w * w;
+  const cv::Vec2d g = disparity_gradient;
+  const cv::Size size = pair.left.size();
+  const int d_first = static_cast<int>(std::ceil(d_min_px));
+  const int d_last = static_cast<int>(std::floor(d_max_px));
+  if (d_last < d_first || !(left_rect.x - r - 2 >= 0 && left_rect.x + r + 2 <= size.width - 1 &&
+                            left_rect.y - r - 2 >= 0 && left_rect.y + r + 2 <= size.height - 1)) {
+    return -1.0;
+  }
+  // The template, zero-mean and scaled to unit norm: ZNCC = dot(t, window) / |window - mean|.
+  cv::Mat t = Sample(pair.left, {w, w}, left_rect);
+  t -= cv::mean(t)[0];
+  const double t_norm = cv::norm(t);
+  if (t_norm <= 0) return -1.0;
+  t /= t_norm;
+  // Window pixel (u, v) at disparity d samples x = x0(u, v) - d: its fraction, hence its cubic
+  // weights, does not depend on d, so each row is interpolated vertically once over the columns
+  // of the whole range and every disparity then takes 4 taps per pixel.
+  const int iy = static_cast<int>(std::floor(left_rect.y));
+  const std::array<double, 4> wy = CubicWeights(left_rect.y - iy);
+  const double shear = (std::abs(g[0]) + std::abs(g[1])) * r;
+  const int c0 = static_cast<int>(std::floor(left_rect.x - r - shear - d_last)) - 2;
+  const int c1 = static_cast<int>(std::ceil(left_rect.x + r + shear - d_first)) + 3;
+  cv::Mat lines(w, c1 - c0 + 1, CV_64F, cv::Scalar(0));
+  for (int v = -r; v <= r; ++v) {
+    double* line = lines.ptr<double>(v + r);
+    for (int m = 0; m < 4; ++m) {
+      const float* src = pair.right.ptr<float>(std::clamp(iy + v - 1 + m, 0, size.height - 1));
+      for (int c = c0; c <= c1; ++c) line[c - c0] += wy[m] * src[std::clamp(c, 0, size.width - 1)];
+    }
+  }
+  std::vector<int> base(n);  // column of the first tap at d = 0, relative to c0
+  std::vector<std::array<double, 4>> wx(n);
+  for (int v = -r, k = 0; v <= r; ++v) {
+    for (int u = -r; u <= r; ++u, ++k) {
+      const double x = left_rect.x + u - g[0] * u - g[1] * v;
+      const int ix = static_cast<int>(std::floor(x));
+      base[k] = ix - 1 - c0;
+      wx[k] = CubicWeights(x - ix);
+    }
+  }
+  double best = -1.0;
+  for (int d = d_first; d <= d_last; ++d) {
+    if (std::abs(d - d_center_px) <= exclude_px) continue;
+    const double x_right = left_rect.x - d;
+    if (!(x_right - r - shear - 3 >= 0 && x_right + r + shear + 3 <= size.width - 1)) continue;
+    if (TouchesInvalid(pair.right_invalid_sum, x_right - r - shear - 3, x_right + r + shear + 3,
+                       left_rect.y - r - 3, left_rect.y + r + 3)) {
+      continue;
+    }
+    double dot = 0, sum = 0, sum2 = 0;
+    for (int v = 0, k = 0; v < w; ++v) {
+      const double* line = lines.ptr<double>(v);
+      const double* tv = t.ptr<double>(v);
+      for (int u = 0; u < w; ++u, ++k) {
+        const double* q = line + base[k] - d;
+        const double value = wx[k][0] * q[0] + wx[k][1] * q[1] + wx[k][2] * q[2] + wx[k][3] * q[3];
+        dot += tv[u] * value;
+        sum += value;
+        sum2 += value * value;
+      }
+    }
+    const double var = sum2 - sum * sum / n;
+    if (var > 0) best = std::max(best, dot / std::sqrt(var));
+  }
+  return best;
+}
+
 }  // namespace reefmesh

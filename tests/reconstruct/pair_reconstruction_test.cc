@@ -8,10 +8,13 @@
 #include <cstdio>
 #include <functional>
 #include <map>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <set>
 
 #include "../features/stereo_eval.h"
+#include "io/calibration.h"
 
 namespace reefmesh {
 namespace {
@@ -104,6 +107,82 @@ TEST_P(MiddleburyPairTest, DefaultPipelineMatchesGroundTruthDepth) {
 INSTANTIATE_TEST_SUITE_P(Classic, MiddleburyPairTest,
                          ::testing::ValuesIn(testing::MiddleburyPairs()),
                          [](const auto& info) { return info.param.name; });
+
+// Points of a real rig's pair that fall on its chessboard: on the board's plane, or off it.
+struct BoardPoints {
+  int on_plane = 0;
+  int off_plane = 0;  // more than 10 mm from it: a wrong match
+};
+
+BoardPoints ScoreBoard(const std::string& name, const StereoCalibration& calib,
+                       const PairOptions& options) {
+  const std::string dir = testing::DataDir() + "chessboard/";
+  const cv::Mat left = cv::imread(dir + "left" + name + ".jpg", cv::IMREAD_GRAYSCALE);
+  const cv::Mat right = cv::imread(dir + "right" + name + ".jpg", cv::IMREAD_GRAYSCALE);
+  // The board's plane from its corners, triangulated with the calibration.
+  std::vector<cv::Point2f> cl, cr;
+  EXPECT_TRUE(cv::findChessboardCorners(left, {9, 6}, cl) &&
+              cv::findChessboardCorners(right, {9, 6}, cr))
+      << name;
+  if (cl.size() != 54 || cr.size() != 54) return {};
+  const cv::TermCriteria stop(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 0.01);
+  cv::cornerSubPix(left, cl, {11, 11}, {-1, -1}, stop);
+  cv::cornerSubPix(right, cr, {11, 11}, {-1, -1}, stop);
+  std::vector<cv::Point2f> nl, nr;
+  cv::undistortPoints(cl, nl, calib.K1, calib.D1);
+  cv::undistortPoints(cr, nr, calib.K2, calib.D2);
+  cv::Matx34d p1 = cv::Matx34d::eye(), p2;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) p2(r, c) = calib.R(r, c);
+    p2(r, 3) = calib.T(r);
+  }
+  cv::Mat x4;
+  cv::triangulatePoints(p1, p2, nl, nr, x4);
+  cv::Mat corners3(54, 3, CV_64F);
+  for (int i = 0; i < 54; ++i) {
+    for (int k = 0; k < 3; ++k) corners3.at<double>(i, k) = x4.at<float>(k, i) / x4.at<float>(3, i);
+  }
+  const cv::PCA pca(corners3, cv::Mat(), cv::PCA::DATA_AS_ROW);
+  const cv::Vec3d centre(pca.mean), normal(pca.eigenvectors.row(2));
+  std::vector<cv::Point2f> hull;
+  cv::convexHull(cl, hull);
+
+  const PairResult r = ReconstructPair(left, right, &calib, options);
+  BoardPoints b;
+  for (size_t i = 0; i < r.triangulation.points.size(); ++i) {
+    const TriangulatedPoint& p = r.triangulation.points[i];
+    if (p.status != PointStatus::kValid) continue;
+    if (cv::pointPolygonTest(hull, cv::Point2f(r.left_px[i]), true) < 3) continue;
+    const double off_m = std::abs((cv::Vec3d(p.point_in_left) - centre).dot(normal));
+    (off_m > 0.01 ? b.off_plane : b.on_plane)++;
+  }
+  return b;
+}
+
+TEST(PairReconstructionTest, RealChessboardPairsKeepPropagatedPointsOnTheBoard) {
+  // A chessboard is the worst case for propagation: a prediction one period off correlates as
+  // well as the true one. The uniqueness check on semi-global predictions removes some of those;
+  // wrong points grown from wrong seed planes across the board remain (docs/pair.md).
+  const StereoCalibration calib =
+      ReadStereoCalibration(testing::DataDir() + "chessboard/reefmesh_calib.yaml");
+  PairOptions without_check;
+  without_check.propagation.min_uniqueness_margin = -1;
+  BoardPoints checked, unchecked;
+  for (const char* name :
+       {"01", "02", "03", "04", "05", "06", "07", "08", "09", "11", "12", "13", "14"}) {
+    const BoardPoints a = ScoreBoard(name, calib, PairOptions{});
+    const BoardPoints b = ScoreBoard(name, calib, without_check);
+    checked.on_plane += a.on_plane;
+    checked.off_plane += a.off_plane;
+    unchecked.on_plane += b.on_plane;
+    unchecked.off_plane += b.off_plane;
+  }
+  std::printf("[ board    ] on the plane %d, off it %d (without the uniqueness check %d, %d)\n",
+              checked.on_plane, checked.off_plane, unchecked.on_plane, unchecked.off_plane);
+  EXPECT_GE(checked.on_plane, 150);
+  EXPECT_LT(checked.off_plane, unchecked.off_plane);
+  EXPECT_LE(checked.off_plane, 0.07 * (checked.on_plane + checked.off_plane));
+}
 
 TEST(PairReconstructionTest, UncalibratedFlseaKeepsMatchesThroughFundamentalRansac) {
   const StereoPair pair = testing::FlseaPair();
