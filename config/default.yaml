@@ -187,6 +187,11 @@ filters:
     on_enhanced: false
     # Final sub-pixel step after the ZNCC search.
     method: lucas_kanade
+    # Sampling between pixels: cubic_bspline (the cubic B-spline through the pixels) or
+    # cubic_convolution (Keys' a = -0.5), which smooths a window more at half-pixel shifts and so
+    # pulls the disparity by up to 0.04 px with its sub-pixel fraction (Venus median 0.58 %
+    # against 0.53 %).
+    interpolation: cubic_bspline
     # Half size of the square matching window, pixels (window 2r+1).
     window_radius_px: 5
     # Whole-pixel disparity shifts searched either side of the matched disparity.
@@ -283,6 +288,12 @@ propagation:
   # this of the plane through them, pixels of the matching resolution: a depth edge or an
   # occlusion fails.
   sgbm_max_plane_residual_px: 0.5
+  # Semi-global matching's blocks carry a foreground's disparity a few pixels onto the
+  # background beside it, where the window's plane still fits: its matched disparities this many
+  # pixels (of the matching resolution) around the window must also lie within
+  # sgbm_edge_max_residual_px of the plane (unmatched ones there are flat texture, allowed).
+  sgbm_edge_margin_px: 2
+  sgbm_edge_max_residual_px: 2
   # A match the semi-global prior predicted must correlate better than at every other whole
   # disparity of that range (beyond search_radius_px) by this much ZNCC: on a repeated pattern
   # semi-global matching can settle one period off (< 0: no check).

@@ -87,12 +87,14 @@ struct SgbmPrior {
   // if every one of them is matched and none lies more than max_residual_px (pixels of the
   // matching resolution, where the semi-global matching's noise lives) off the plane. A
   // window over a depth edge or an occlusion fails: a window-based refinement is unreliable there.
-  std::optional<Prediction> At(const cv::Point2d& image_pos, int radius_px,
-                               double max_residual_px) const {
+  std::optional<Prediction> At(const cv::Point2d& image_pos, int radius_px, double max_residual_px,
+                               int margin_px, double margin_max_residual_px) const {
     const int x = static_cast<int>(std::lround(image_pos.x * scale));
     const int y = static_cast<int>(std::lround(image_pos.y * scale));
     const int r = std::max(1, static_cast<int>(std::ceil(radius_px * scale)));
-    if (x - r < 0 || y - r < 0 || x + r >= disparity16.cols || y + r >= disparity16.rows)
+    const int outer = r + margin_px;
+    if (x - outer < 0 || y - outer < 0 || x + outer >= disparity16.cols ||
+        y + outer >= disparity16.rows)
       return std::nullopt;
     // On a full square grid centred on the point the least-squares plane separates:
     // a = mean, b = sum(u d) / sum(u^2), c = sum(v d) / sum(v^2).
@@ -110,10 +112,16 @@ struct SgbmPrior {
     const double n = (2.0 * r + 1) * (2.0 * r + 1);
     const double a = sum / n, b = sum_u / sum_uu, c = sum_v / sum_uu;
     const double max_residual16 = max_residual_px * 16;
-    for (int v = -r; v <= r; ++v) {
+    const double margin_residual16 = margin_max_residual_px * 16;
+    // The margin around the window may be unmatched (flat texture), but what is matched there
+    // must lie near the plane too: a foreground carried onto the background beside it jumps.
+    for (int v = -outer; v <= outer; ++v) {
       const int16_t* row = disparity16.ptr<int16_t>(y + v) + x;
-      for (int u = -r; u <= r; ++u) {
-        if (std::abs(row[u] - (a + b * u + c * v)) > max_residual16) return std::nullopt;
+      for (int u = -outer; u <= outer; ++u) {
+        if (row[u] < 16 * min_disparity) continue;
+        const bool inner = std::abs(u) <= r && std::abs(v) <= r;
+        if (std::abs(row[u] - (a + b * u + c * v)) > (inner ? max_residual16 : margin_residual16))
+          return std::nullopt;
       }
     }
     // The slope is the same in either resolution's pixels.
@@ -167,6 +175,8 @@ Status PropagationOptions::Check() const {
       CheckRange("disparity_range_margin", disparity_range_margin, 0.0, 1.0),
       CheckPositive("sgbm_max_prediction_error_px", sgbm_max_prediction_error_px),
       CheckPositive("sgbm_max_plane_residual_px", sgbm_max_plane_residual_px),
+      CheckRange("sgbm_edge_margin_px", sgbm_edge_margin_px, 0, 64),
+      CheckPositive("sgbm_edge_max_residual_px", sgbm_edge_max_residual_px),
       CheckRange("min_uniqueness_margin", min_uniqueness_margin, -1.0, 2.0),
   });
 }
@@ -216,7 +226,8 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
   result.corners = static_cast<int>(open.size());
 
   const RectifiedPair swapped{
-      pair.right, pair.left, pair.origin, pair.right_invalid_sum, pair.left_invalid_sum, {}};
+      pair.right, pair.left,         pair.origin,     pair.right_invalid_sum, pair.left_invalid_sum,
+      {},         pair.right_spline, pair.left_spline};
   SubpixelOptions refine = subpixel;
   refine.search_radius_px = options.search_radius_px;
   refine.min_zncc = options.min_zncc;
@@ -248,9 +259,9 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
     if (check_uniqueness && options.min_uniqueness_margin >= 0) {
       // A repeated pattern correlates about as well one period away, and semi-global matching
       // may settle on the wrong period where no seed is near.
-      const double elsewhere =
-          BestZnccElsewhere(pair, corner, subpixel.window_radius_px, range_px.first,
-                            range_px.second, m.disparity_px, options.search_radius_px, g);
+      const double elsewhere = BestZnccElsewhere(pair, corner, subpixel.window_radius_px,
+                                                 range_px.first, range_px.second, m.disparity_px,
+                                                 options.search_radius_px, g, refine.interpolation);
       if (elsewhere > m.zncc - options.min_uniqueness_margin) {
         ++result.not_unique;
         return std::optional<PropagatedMatch>();
@@ -301,8 +312,9 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
   if (options.sgbm_prior && !open.empty()) {
     const SgbmPrior prior = ComputeSgbmPrior(pair, range_px, options);
     for (const cv::Point2d& corner : open) {
-      const std::optional<Prediction> d = prior.At(corner + pair.origin, subpixel.window_radius_px,
-                                                   options.sgbm_max_plane_residual_px);
+      const std::optional<Prediction> d = prior.At(
+          corner + pair.origin, subpixel.window_radius_px, options.sgbm_max_plane_residual_px,
+          options.sgbm_edge_margin_px, options.sgbm_edge_max_residual_px);
       if (!d) continue;
       ++result.sgbm_predicted;
       if (const auto m = try_match(corner, *d, options.sgbm_max_prediction_error_px, true)) {

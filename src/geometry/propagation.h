@@ -75,6 +75,12 @@ struct PropagationOptions {
   // this of the plane through them, pixels of the matching resolution (where its noise lives):
   // a depth edge or an occlusion fails.
   double sgbm_max_plane_residual_px = 0.5;
+  // Semi-global matching's blocks carry a foreground's disparity a few pixels onto the
+  // background beside it, where the window's plane still fits: its matched disparities this many
+  // pixels (of the matching resolution) around the window must also lie within
+  // sgbm_edge_max_residual_px of the plane (unmatched ones there are flat texture, allowed).
+  int sgbm_edge_margin_px = 2;
+  double sgbm_edge_max_residual_px = 2.0;
   // A match the semi-global prior predicted must correlate better than at every other whole
   // disparity of that range (farther than search_radius_px from it) by this much ZNCC: on a
   // repeated pattern (a chessboard, regular coral) semi-global matching can settle one period
@@ -105,6 +111,8 @@ struct PropagationOptions {
     v("disparity_range_margin", disparity_range_margin);
     v("sgbm_max_prediction_error_px", sgbm_max_prediction_error_px);
     v("sgbm_max_plane_residual_px", sgbm_max_plane_residual_px);
+    v("sgbm_edge_margin_px", sgbm_edge_margin_px);
+    v("sgbm_edge_max_residual_px", sgbm_edge_max_residual_px);
     v("min_uniqueness_margin", min_uniqueness_margin);
   }
 };

@@ -63,8 +63,12 @@ cv::Mat Remap(const cv::Mat& gray, const cv::Mat& map_x, const cv::Mat& map_y) {
 }
 
 // Keys' cubic convolution weights (a = -0.5) of the samples at offsets -1, 0, 1, 2 for a
-// fractional position t in [0, 1).
-std::array<double, 4> CubicWeights(double t) {
+// fractional position t in [0, 1), or the cubic B-spline's (applied to its coefficients).
+std::array<double, 4> CubicWeights(SubpixelInterpolation kernel, double t) {
+  if (kernel == SubpixelInterpolation::kCubicBSpline) {
+    const double s = 1 - t, t2 = t * t, t3 = t2 * t;
+    return {s * s * s / 6, (3 * t3 - 6 * t2 + 4) / 6, (-3 * t3 + 3 * t2 + 3 * t + 1) / 6, t3 / 6};
+  }
   constexpr double a = -0.5;
   auto near = [](double x) { return ((a + 2) * x - (a + 3)) * x * x + 1; };       // |x| <= 1
   auto far = [](double x) { return ((a * x - 5 * a) * x + 8 * a) * x - 4 * a; };  // 1 < |x| < 2
@@ -72,21 +76,58 @@ std::array<double, 4> CubicWeights(double t) {
 }
 
 // Their derivatives with respect to t.
-std::array<double, 4> CubicWeightDerivatives(double t) {
+std::array<double, 4> CubicWeightDerivatives(SubpixelInterpolation kernel, double t) {
+  if (kernel == SubpixelInterpolation::kCubicBSpline) {
+    const double s = 1 - t, t2 = t * t;
+    return {-s * s / 2, 1.5 * t2 - 2 * t, -1.5 * t2 + t + 0.5, t2 / 2};
+  }
   constexpr double a = -0.5;
   auto near = [](double x) { return (3 * (a + 2) * x - 2 * (a + 3)) * x; };
   auto far = [](double x) { return (3 * a * x - 10 * a) * x + 8 * a; };
   return {far(1 + t), near(t), -near(1 - t), -far(2 - t)};
 }
 
+// Cubic B-spline coefficients of one line in place (Unser's recursive prefilter, mirrored ends):
+// the spline through them interpolates the samples.
+void BSplinePrefilter(double* c, int n) {
+  if (n < 2) return;
+  const double z = std::sqrt(3.0) - 2;
+  // Causal start: the mirrored sum, truncated where z^k is below float precision.
+  const int horizon = std::min(n, 16);
+  double sum = 0, zk = 1;
+  for (int k = 0; k < horizon; ++k, zk *= z) sum += zk * c[k];
+  c[0] = sum;
+  for (int k = 1; k < n; ++k) c[k] += z * c[k - 1];
+  c[n - 1] = z / (z * z - 1) * (c[n - 1] + z * c[n - 2]);
+  for (int k = n - 2; k >= 0; --k) c[k] = z * (c[k + 1] - c[k]);
+  for (int k = 0; k < n; ++k) c[k] *= 6;
+}
+
+cv::Mat BSplineCoefficients(const cv::Mat& image) {
+  cv::Mat c;
+  image.convertTo(c, CV_64F);
+  for (int y = 0; y < c.rows; ++y) BSplinePrefilter(c.ptr<double>(y), c.cols);
+  std::vector<double> column(c.rows);
+  for (int x = 0; x < c.cols; ++x) {
+    for (int y = 0; y < c.rows; ++y) column[y] = c.at<double>(y, x);
+    BSplinePrefilter(column.data(), c.rows);
+    for (int y = 0; y < c.rows; ++y) c.at<double>(y, x) = column[y];
+  }
+  cv::Mat out;
+  c.convertTo(out, CV_32F);
+  return out;
+}
+
 // Bicubic value and gradient at one sub-pixel position; false if it is less than two pixels
 // inside the image.
-bool SampleWithGradient(const cv::Mat& image, double x, double y, double* value, double* dx,
-                        double* dy) {
+bool SampleWithGradient(const cv::Mat& image, SubpixelInterpolation kernel, double x, double y,
+                        double* value, double* dx, double* dy) {
   if (!(x >= 2 && y >= 2 && x <= image.cols - 3 && y <= image.rows - 3)) return false;
   const int ix = static_cast<int>(std::floor(x)), iy = static_cast<int>(std::floor(y));
-  const std::array<double, 4> wx = CubicWeights(x - ix), dwx = CubicWeightDerivatives(x - ix);
-  const std::array<double, 4> wy = CubicWeights(y - iy), dwy = CubicWeightDerivatives(y - iy);
+  const std::array<double, 4> wx = CubicWeights(kernel, x - ix);
+  const std::array<double, 4> dwx = CubicWeightDerivatives(kernel, x - ix);
+  const std::array<double, 4> wy = CubicWeights(kernel, y - iy);
+  const std::array<double, 4> dwy = CubicWeightDerivatives(kernel, y - iy);
   double v = 0, d = 0, e = 0;
   for (int m = 0; m < 4; ++m) {
     const float* row = image.ptr<float>(iy - 1 + m) + (ix - 1);
@@ -108,10 +149,12 @@ bool SampleWithGradient(const cv::Mat& image, double x, double y, double* value,
 // A (w x h) window centred at a sub-pixel position, bicubic: bilinear interpolation smooths a
 // window differently at every sub-pixel shift, which biases the disparity towards whole pixels.
 // The caller keeps the window two pixels inside the image.
-cv::Mat Sample(const cv::Mat& image, cv::Size size, cv::Point2d center) {
+cv::Mat Sample(const cv::Mat& image, SubpixelInterpolation kernel, cv::Size size,
+               cv::Point2d center) {
   const double x0 = center.x - (size.width - 1) / 2.0, y0 = center.y - (size.height - 1) / 2.0;
   const int ix = static_cast<int>(std::floor(x0)), iy = static_cast<int>(std::floor(y0));
-  const std::array<double, 4> wx = CubicWeights(x0 - ix), wy = CubicWeights(y0 - iy);
+  const std::array<double, 4> wx = CubicWeights(kernel, x0 - ix);
+  const std::array<double, 4> wy = CubicWeights(kernel, y0 - iy);
   // Horizontal pass over the rows needed, then the vertical pass.
   cv::Mat rows(size.height + 3, size.width, CV_64F);
   for (int r = 0; r < rows.rows; ++r) {
@@ -141,12 +184,12 @@ cv::Mat Sample(const cv::Mat& image, cv::Size size, cv::Point2d center) {
 // pixel (u, v) samples (center.x + u - d - g[0] u - g[1] v, center.y + v + dy), bicubic. Every
 // row has the same vertical fraction, so a row is interpolated vertically once over the columns
 // it spans. The caller keeps the window two pixels inside the image.
-cv::Mat SampleSheared(const cv::Mat& image, cv::Point2d center, int r, double d, cv::Vec2d g,
-                      double dy) {
+cv::Mat SampleSheared(const cv::Mat& image, SubpixelInterpolation kernel, cv::Point2d center, int r,
+                      double d, cv::Vec2d g, double dy) {
   const int w = 2 * r + 1;
   const double y0 = center.y + dy;
   const int iy = static_cast<int>(std::floor(y0));
-  const std::array<double, 4> wy = CubicWeights(y0 - iy);
+  const std::array<double, 4> wy = CubicWeights(kernel, y0 - iy);
   cv::Mat out(w, w, CV_64F);
   std::vector<double> line;
   for (int v = -r; v <= r; ++v) {
@@ -163,7 +206,7 @@ cv::Mat SampleSheared(const cv::Mat& image, cv::Point2d center, int r, double d,
     for (int u = -r; u <= r; ++u) {
       const double x = center.x + u - d - g[0] * u - g[1] * v;
       const int ix = static_cast<int>(std::floor(x));
-      const std::array<double, 4> wx = CubicWeights(x - ix);
+      const std::array<double, 4> wx = CubicWeights(kernel, x - ix);
       double value = 0;
       for (int k = 0; k < 4; ++k) value += wx[k] * line[ix - 1 + k - c0];
       dst[u + r] = value;
@@ -228,12 +271,19 @@ PairRectifier::PairRectifier(const StereoRig& rig)
 RectifiedPair PairRectifier::Rectify(const cv::Mat& left_gray, const cv::Mat& right_gray) const {
   CheckRectifyInput(left_gray, "left", size_);
   CheckRectifyInput(right_gray, "right", size_);
-  return {Remap(left_gray, left_x_, left_y_),
-          Remap(right_gray, right_x_, right_y_),
-          cv::Point2d(margin_px_, margin_px_),
-          left_invalid_sum_,
-          right_invalid_sum_,
-          left_content_};
+  RectifiedPair pair{Remap(left_gray, left_x_, left_y_),
+                     Remap(right_gray, right_x_, right_y_),
+                     cv::Point2d(margin_px_, margin_px_),
+                     left_invalid_sum_,
+                     right_invalid_sum_,
+                     left_content_};
+  pair.ComputeSplineCoefficients();
+  return pair;
+}
+
+void RectifiedPair::ComputeSplineCoefficients() {
+  left_spline = BSplineCoefficients(left);
+  right_spline = BSplineCoefficients(right);
 }
 
 RectifiedPair RectifyPair(const StereoRig& rig, const cv::Mat& left_gray,
@@ -253,6 +303,16 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
   if (!std::isfinite(disparity_gradient[0]) || !std::isfinite(disparity_gradient[1])) {
     throw InputError("RefineDisparity: the disparity gradient must be finite");
   }
+  const SubpixelInterpolation kernel = options.interpolation;
+  const bool spline = kernel == SubpixelInterpolation::kCubicBSpline;
+  if (spline && (pair.left_spline.size() != pair.left.size() ||
+                 pair.right_spline.size() != pair.right.size())) {
+    throw InputError(
+        "RefineDisparity: interpolation cubic_bspline needs the pair's spline "
+        "coefficients (RectifiedPair::ComputeSplineCoefficients)");
+  }
+  const cv::Mat& left = spline ? pair.left_spline : pair.left;
+  const cv::Mat& right = spline ? pair.right_spline : pair.right;
   SubpixelMatch out;
   out.disparity_px = disparity_px;
   const int r = options.window_radius_px;
@@ -282,7 +342,7 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
     return out;
   }
   const int w = 2 * r + 1;
-  const cv::Mat tmpl = Sample(pair.left, {w, w}, left_rect);
+  const cv::Mat tmpl = Sample(left, kernel, {w, w}, left_rect);
   cv::Scalar mean, stddev;
   cv::meanStdDev(tmpl, mean, stddev);
   if (stddev[0] < options.min_window_stddev) {
@@ -298,10 +358,11 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
     std::vector<double> score(2 * s + 1);
     if (sheared) {
       for (int k = -s; k <= s; ++k) {
-        score[k + s] = Zncc(left_window, SampleSheared(pair.right, left_rect, radius, d + k, g, 0));
+        score[k + s] =
+            Zncc(left_window, SampleSheared(right, kernel, left_rect, radius, d + k, g, 0));
       }
     } else {
-      const cv::Mat strip = Sample(pair.right, {n + 2 * s, n}, {left_rect.x - d, left_rect.y});
+      const cv::Mat strip = Sample(right, kernel, {n + 2 * s, n}, {left_rect.x - d, left_rect.y});
       for (int k = -s; k <= s; ++k)
         score[k + s] = Zncc(left_window, strip.colRange(s - k, s - k + n));
     }
@@ -331,7 +392,7 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
     // Solve I_right(x - d - delta, y + dy + eps) = a * T + b for (delta, eps, a, b), linearised:
     // I_right(x - d, y + dy) = delta * I_x - eps * I_y + a * T + b.
     for (int it = 0; it < options.max_iterations; ++it) {
-      const cv::Mat p = Sample(pair.right, {w + 2, w + 2}, {left_rect.x - d, left_rect.y + dy});
+      const cv::Mat p = Sample(right, kernel, {w + 2, w + 2}, {left_rect.x - d, left_rect.y + dy});
       Eigen::Matrix4d H = Eigen::Matrix4d::Zero();
       Eigen::Vector4d b = Eigen::Vector4d::Zero();
       for (int y = 0; y < w; ++y) {
@@ -375,7 +436,7 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
         for (int u = -r; u <= r; ++u) {
           const double xs = left_rect.x + u - (d + gx * u + gy * v);
           if (!SampleWithGradient(
-                  pair.right, xs, left_rect.y + v + dy, &warped.at<double>(v + r, u + r),
+                  right, kernel, xs, left_rect.y + v + dy, &warped.at<double>(v + r, u + r),
                   &grad_x.at<double>(v + r, u + r), &grad_y.at<double>(v + r, u + r))) {
             out.status = SubpixelStatus::kOutOfImage;
             return out;
@@ -416,7 +477,7 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
       if (std::abs(theta[0]) < options.step_tolerance_px) it = options.max_iterations - 1;
     }
   } else {
-    warped = Sample(pair.right, {w, w}, {left_rect.x - d, left_rect.y + dy});
+    warped = Sample(right, kernel, {w, w}, {left_rect.x - d, left_rect.y + dy});
   }
   out.disparity_px = d;
   out.vertical_offset_px = dy;
@@ -425,12 +486,12 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
     // Near a depth edge the large window follows the surface that fills most of it, which need
     // not be the one at the point. A small centred window must find the same disparity.
     const int rc = options.center_window_radius_px, wc = 2 * rc + 1;
-    const cv::Mat small = Sample(pair.left, {wc, wc}, left_rect);
+    const cv::Mat small = Sample(left, kernel, {wc, wc}, left_rect);
     std::vector<double> c;
     if (sheared || dy != 0) {
       c.resize(2 * s + 1);
       for (int k = -s; k <= s; ++k) {
-        c[k + s] = Zncc(small, SampleSheared(pair.right, left_rect, rc, d + k, g, dy));
+        c[k + s] = Zncc(small, SampleSheared(right, kernel, left_rect, rc, d + k, g, dy));
       }
     } else {
       c = search(small, rc, d);
@@ -456,11 +517,18 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
 
 double BestZnccElsewhere(const RectifiedPair& pair, const cv::Point2d& left_rect_in_frame,
                          int radius_px, double d_min_px, double d_max_px, double d_center_px,
-                         double exclude_px, cv::Vec2d disparity_gradient) {
+                         double exclude_px, cv::Vec2d disparity_gradient,
+                         SubpixelInterpolation kernel) {
   const cv::Point2d left_rect = left_rect_in_frame + pair.origin;
   const int r = radius_px, w = 2 * r + 1, n = w * w;
   const cv::Vec2d g = disparity_gradient;
   const cv::Size size = pair.left.size();
+  const bool spline = kernel == SubpixelInterpolation::kCubicBSpline;
+  if (spline && (pair.left_spline.size() != size || pair.right_spline.size() != size)) {
+    throw InputError("BestZnccElsewhere: cubic_bspline needs the pair's spline coefficients");
+  }
+  const cv::Mat& left = spline ? pair.left_spline : pair.left;
+  const cv::Mat& right = spline ? pair.right_spline : pair.right;
   const int d_first = static_cast<int>(std::ceil(d_min_px));
   const int d_last = static_cast<int>(std::floor(d_max_px));
   if (d_last < d_first || !(left_rect.x - r - 2 >= 0 && left_rect.x + r + 2 <= size.width - 1 &&
@@ -468,7 +536,7 @@ double BestZnccElsewhere(const RectifiedPair& pair, const cv::Point2d& left_rect
     return -1.0;
   }
   // The template, zero-mean and scaled to unit norm: ZNCC = dot(t, window) / |window - mean|.
-  cv::Mat t = Sample(pair.left, {w, w}, left_rect);
+  cv::Mat t = Sample(left, kernel, {w, w}, left_rect);
   t -= cv::mean(t)[0];
   const double t_norm = cv::norm(t);
   if (t_norm <= 0) return -1.0;
@@ -477,7 +545,7 @@ double BestZnccElsewhere(const RectifiedPair& pair, const cv::Point2d& left_rect
   // weights, does not depend on d, so each row is interpolated vertically once over the columns
   // of the whole range and every disparity then takes 4 taps per pixel.
   const int iy = static_cast<int>(std::floor(left_rect.y));
-  const std::array<double, 4> wy = CubicWeights(left_rect.y - iy);
+  const std::array<double, 4> wy = CubicWeights(kernel, left_rect.y - iy);
   const double shear = (std::abs(g[0]) + std::abs(g[1])) * r;
   const int c0 = static_cast<int>(std::floor(left_rect.x - r - shear - d_last)) - 2;
   const int c1 = static_cast<int>(std::ceil(left_rect.x + r + shear - d_first)) + 3;
@@ -485,7 +553,7 @@ double BestZnccElsewhere(const RectifiedPair& pair, const cv::Point2d& left_rect
   for (int v = -r; v <= r; ++v) {
     double* line = lines.ptr<double>(v + r);
     for (int m = 0; m < 4; ++m) {
-      const float* src = pair.right.ptr<float>(std::clamp(iy + v - 1 + m, 0, size.height - 1));
+      const float* src = right.ptr<float>(std::clamp(iy + v - 1 + m, 0, size.height - 1));
       for (int c = c0; c <= c1; ++c) line[c - c0] += wy[m] * src[std::clamp(c, 0, size.width - 1)];
     }
   }
@@ -496,7 +564,7 @@ double BestZnccElsewhere(const RectifiedPair& pair, const cv::Point2d& left_rect
       const double x = left_rect.x + u - g[0] * u - g[1] * v;
       const int ix = static_cast<int>(std::floor(x));
       base[k] = ix - 1 - c0;
-      wx[k] = CubicWeights(x - ix);
+      wx[k] = CubicWeights(kernel, x - ix);
     }
   }
   double best = -1.0;

@@ -31,6 +31,18 @@ constexpr std::span<const EnumName<SubpixelMethod>> EnumNames(SubpixelMethod) {
   return kSubpixelMethodNames;
 }
 
+// How windows are sampled between pixels: Keys' cubic convolution of the pixels, or the cubic
+// B-spline through them (coefficients prefiltered once per pair), which smooths less at half-pixel
+// shifts and so biases the sub-pixel disparity less.
+enum class SubpixelInterpolation { kCubicConvolution, kCubicBSpline };
+constexpr std::array<EnumName<SubpixelInterpolation>, 2> kSubpixelInterpolationNames{{
+    {SubpixelInterpolation::kCubicConvolution, "cubic_convolution"},
+    {SubpixelInterpolation::kCubicBSpline, "cubic_bspline"},
+}};
+constexpr std::span<const EnumName<SubpixelInterpolation>> EnumNames(SubpixelInterpolation) {
+  return kSubpixelInterpolationNames;
+}
+
 enum class SubpixelStatus {
   kRefined,
   kOutOfImage,      // a window leaves the rectified image
@@ -62,6 +74,8 @@ struct SubpixelOptions {
   bool on_enhanced = false;
   // Final sub-pixel step after the ZNCC search.
   SubpixelMethod method = SubpixelMethod::kLucasKanade;
+  // Sampling between pixels: cubic_convolution or cubic_bspline.
+  SubpixelInterpolation interpolation = SubpixelInterpolation::kCubicBSpline;
   // Half size of the square matching window, pixels (window 2r+1).
   int window_radius_px = 5;
   // Whole-pixel disparity shifts searched either side of the matched disparity.
@@ -95,6 +109,7 @@ struct SubpixelOptions {
     v("enabled", enabled);
     v("on_enhanced", on_enhanced);
     v("method", method);
+    v("interpolation", interpolation);
     v("window_radius_px", window_radius_px);
     v("search_radius_px", search_radius_px);
     v("min_zncc", min_zncc);
@@ -124,6 +139,12 @@ struct RectifiedPair {
   // 255 where the left image shows content, at least a few pixels from its edge (corners are
   // looked for there: the edge of the black margin is the strongest corner of all). Empty: all.
   cv::Mat left_content;
+  // Cubic B-spline coefficients of left and right (CV_32FC1, same size), for
+  // SubpixelInterpolation::kCubicBSpline; PairRectifier fills them, ComputeSplineCoefficients()
+  // does for a pair made by hand.
+  cv::Mat left_spline, right_spline;
+
+  void ComputeSplineCoefficients();
 };
 
 // The rectification maps of one rig (cv::initUndistortRectifyMap, float, about 15 MB at
@@ -167,8 +188,9 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
 // at the whole disparities d in [d_min_px, d_max_px] farther than exclude_px from d_center_px,
 // sheared by `disparity_gradient` as in RefineDisparity; -1 where none is inside the image. A
 // repeated pattern (a chessboard, a regular coral) correlates about as well one period away.
-double BestZnccElsewhere(const RectifiedPair& pair, const cv::Point2d& left_rect, int radius_px,
-                         double d_min_px, double d_max_px, double d_center_px, double exclude_px,
-                         cv::Vec2d disparity_gradient = {0, 0});
+double BestZnccElsewhere(
+    const RectifiedPair& pair, const cv::Point2d& left_rect, int radius_px, double d_min_px,
+    double d_max_px, double d_center_px, double exclude_px, cv::Vec2d disparity_gradient = {0, 0},
+    SubpixelInterpolation interpolation = SubpixelInterpolation::kCubicConvolution);
 
 }  // namespace reefmesh

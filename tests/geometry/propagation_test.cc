@@ -33,6 +33,7 @@ struct SlantedPlane {
         pair.right.at<float>(y, x) = static_cast<float>(texture((x + a + c * y) / (1 - b), y));
       }
     }
+    pair.ComputeSplineCoefficients();
     return pair;
   }
 };
@@ -181,6 +182,7 @@ TEST(PropagationTest, SemiGlobalPriorLeavesDepthEdgesAlone) {
       pair.right.at<float>(y, x) = static_cast<float>(texture(xl, y, front));
     }
   }
+  pair.ComputeSplineCoefficients();
   std::vector<cv::Point2d> seeds;
   std::vector<double> disparity;
   for (int y = 20; y < size.height - 20; y += 30) {

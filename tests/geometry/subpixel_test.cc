@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <map>
 
 #include "synthetic_rig.h"
 
@@ -20,6 +22,7 @@ RectifiedPair ShiftedPair(double disparity_px, cv::Size size = {200, 120}) {
       p.right.at<float>(y, x) = static_cast<float>(SinusoidTexture(x + disparity_px, y));
     }
   }
+  p.ComputeSplineCoefficients();
   return p;
 }
 
@@ -55,6 +58,7 @@ TEST(SubpixelTest, ShearedWindowMatchesAFloorSeenObliquely) {
       pair.right.at<float>(y, x) = static_cast<float>(SinusoidTexture(x + a + gy * y, y));
     }
   }
+  pair.ComputeSplineCoefficients();
   SubpixelOptions o;
   o.min_zncc = 0.95;
   int unsheared_refined = 0;
@@ -73,9 +77,66 @@ TEST(SubpixelTest, ShearedWindowMatchesAFloorSeenObliquely) {
   EXPECT_THROW(RefineDisparity(pair, {100, 60}, 20, o, {NAN, 0.0}), InputError);
 }
 
+// Fine texture (periods down to 3.3 px, still below the Nyquist limit) where interpolation
+// matters: a window sampled between pixels is smoothed the more the nearer the half pixel.
+double FineTexture(double x, double y) {
+  return 128 + 35 * std::sin(1.9 * x + 0.3 * y) + 30 * std::sin(1.3 * x - 0.9 * y + 1.0) +
+         25 * std::sin(0.7 * x + 1.7 * y + 2.0);
+}
+
+TEST(SubpixelTest, BSplineSamplingBiasesTheDisparityLessThanCubicConvolution) {
+  // Worst mean error over the sub-pixel fractions of the disparity, at whole-pixel left points
+  // (propagation's corners), per interpolation.
+  std::map<SubpixelInterpolation, double> worst_bias_px;
+  for (const auto kernel :
+       {SubpixelInterpolation::kCubicConvolution, SubpixelInterpolation::kCubicBSpline}) {
+    SubpixelOptions o;
+    o.interpolation = kernel;
+    for (int eighth = 0; eighth < 8; ++eighth) {
+      const double d_true = 12 + eighth / 8.0;
+      const cv::Size size(200, 120);
+      RectifiedPair pair{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
+      for (int y = 0; y < size.height; ++y) {
+        for (int x = 0; x < size.width; ++x) {
+          pair.left.at<float>(y, x) = static_cast<float>(FineTexture(x, y));
+          pair.right.at<float>(y, x) = static_cast<float>(FineTexture(x + d_true, y));
+        }
+      }
+      pair.ComputeSplineCoefficients();
+      double sum = 0;
+      int n = 0;
+      for (int y = 30; y <= 90; y += 10) {
+        for (int x = 60; x <= 160; x += 10) {
+          const SubpixelMatch m = RefineDisparity(pair, cv::Point2d(x, y), d_true + 0.3, o);
+          ASSERT_EQ(m.status, SubpixelStatus::kRefined) << EnumToString(kernel) << " " << x;
+          sum += m.disparity_px - d_true;
+          ++n;
+        }
+      }
+      worst_bias_px[kernel] = std::max(worst_bias_px[kernel], std::abs(sum / n));
+    }
+  }
+  std::printf("[ bias     ] cubic convolution %.4f px, cubic B-spline %.4f px\n",
+              worst_bias_px[SubpixelInterpolation::kCubicConvolution],
+              worst_bias_px[SubpixelInterpolation::kCubicBSpline]);
+  EXPECT_LT(worst_bias_px[SubpixelInterpolation::kCubicBSpline],
+            0.25 * worst_bias_px[SubpixelInterpolation::kCubicConvolution]);
+  EXPECT_LT(worst_bias_px[SubpixelInterpolation::kCubicBSpline], 0.02);
+}
+
+TEST(SubpixelTest, BSplineNeedsTheCoefficients) {
+  RectifiedPair pair = ShiftedPair(10.0);
+  pair.left_spline.release();
+  EXPECT_THROW(RefineDisparity(pair, {100, 60}, 10, SubpixelOptions{}), InputError);
+  SubpixelOptions o;
+  o.interpolation = SubpixelInterpolation::kCubicConvolution;
+  EXPECT_EQ(RefineDisparity(pair, {100, 60}, 10, o).status, SubpixelStatus::kRefined);
+}
+
 TEST(SubpixelTest, ToleratesGainAndOffsetBetweenViews) {
   RectifiedPair pair = ShiftedPair(9.6);
   pair.right = pair.right * 0.7 + 25.0;
+  pair.ComputeSplineCoefficients();
   const SubpixelMatch m = RefineDisparity(pair, {120.5, 50.5}, 10.3, SubpixelOptions{});
   ASSERT_EQ(m.status, SubpixelStatus::kRefined);
   EXPECT_NEAR(m.disparity_px, 9.6, 0.02);
@@ -89,11 +150,13 @@ TEST(SubpixelTest, ReportsFailures) {
   EXPECT_EQ(RefineDisparity(pair, {100, 60}, 13.0, o).status, SubpixelStatus::kPeakAtBorder);
 
   RectifiedPair flat{cv::Mat(120, 200, CV_32F, cv::Scalar(90)), cv::Mat(120, 200, CV_32F, 90.0)};
+  flat.ComputeSplineCoefficients();
   EXPECT_EQ(RefineDisparity(flat, {100, 60}, 10, o).status, SubpixelStatus::kLowTexture);
 
   // Right view of an unrelated texture: whatever the peak, the correlation is poor.
   RectifiedPair unrelated = ShiftedPair(10.0);
   cv::randu(unrelated.right, 0, 255);
+  unrelated.ComputeSplineCoefficients();
   const SubpixelStatus s = RefineDisparity(unrelated, {100, 60}, 10, o).status;
   EXPECT_TRUE(s == SubpixelStatus::kLowCorrelation || s == SubpixelStatus::kPeakAtBorder ||
               s == SubpixelStatus::kDiverged)
@@ -112,6 +175,7 @@ RectifiedPair DepthEdgePair(double d_near, double d_far, int edge, cv::Size size
       p.right.at<float>(y, x) = static_cast<float>(SinusoidTexture(xl, y));
     }
   }
+  p.ComputeSplineCoefficients();
   return p;
 }
 

@@ -179,7 +179,8 @@ TEST(PairReconstructionTest, RealChessboardPairsKeepPropagatedPointsOnTheBoard) 
   }
   std::printf("[ board    ] on the plane %d, off it %d (without the uniqueness check %d, %d)\n",
               checked.on_plane, checked.off_plane, unchecked.on_plane, unchecked.off_plane);
-  EXPECT_GE(checked.on_plane, 150);
+  // 144 on, 10 off when written (158 / 10 before the semi-global edge margin).
+  EXPECT_GE(checked.on_plane, 130);
   EXPECT_LT(checked.off_plane, unchecked.off_plane);
   EXPECT_LE(checked.off_plane, 0.07 * (checked.on_plane + checked.off_plane));
 }
