@@ -89,33 +89,32 @@ std::array<double, 4> CubicWeightDerivatives(SubpixelInterpolation kernel, doubl
 
 // Cubic B-spline coefficients of one line in place (Unser's recursive prefilter, mirrored ends):
 // the spline through them interpolates the samples.
-void BSplinePrefilter(double* c, int n) {
+void BSplinePrefilter(float* c, int n) {
   if (n < 2) return;
   const double z = std::sqrt(3.0) - 2;
   // Causal start: the mirrored sum, truncated where z^k is below float precision.
   const int horizon = std::min(n, 16);
   double sum = 0, zk = 1;
   for (int k = 0; k < horizon; ++k, zk *= z) sum += zk * c[k];
-  c[0] = sum;
-  for (int k = 1; k < n; ++k) c[k] += z * c[k - 1];
-  c[n - 1] = z / (z * z - 1) * (c[n - 1] + z * c[n - 2]);
-  for (int k = n - 2; k >= 0; --k) c[k] = z * (c[k + 1] - c[k]);
-  for (int k = 0; k < n; ++k) c[k] *= 6;
+  double prev = sum;
+  c[0] = static_cast<float>(sum);
+  for (int k = 1; k < n; ++k) c[k] = static_cast<float>(prev = c[k] + z * prev);
+  double next = z / (z * z - 1) * (c[n - 1] + z * c[n - 2]);
+  c[n - 1] = static_cast<float>(6 * next);
+  for (int k = n - 2; k >= 0; --k) {
+    next = z * (next - c[k]);
+    c[k] = static_cast<float>(6 * next);
+  }
 }
 
+// Rows, then columns as the rows of the transpose (cache-friendly).
 cv::Mat BSplineCoefficients(const cv::Mat& image) {
-  cv::Mat c;
-  image.convertTo(c, CV_64F);
-  for (int y = 0; y < c.rows; ++y) BSplinePrefilter(c.ptr<double>(y), c.cols);
-  std::vector<double> column(c.rows);
-  for (int x = 0; x < c.cols; ++x) {
-    for (int y = 0; y < c.rows; ++y) column[y] = c.at<double>(y, x);
-    BSplinePrefilter(column.data(), c.rows);
-    for (int y = 0; y < c.rows; ++y) c.at<double>(y, x) = column[y];
-  }
-  cv::Mat out;
-  c.convertTo(out, CV_32F);
-  return out;
+  cv::Mat c = image.clone(), t;
+  for (int y = 0; y < c.rows; ++y) BSplinePrefilter(c.ptr<float>(y), c.cols);
+  cv::transpose(c, t);
+  for (int y = 0; y < t.rows; ++y) BSplinePrefilter(t.ptr<float>(y), t.cols);
+  cv::transpose(t, c);
+  return c;
 }
 
 // Bicubic value and gradient at one sub-pixel position; false if it is less than two pixels
@@ -282,6 +281,9 @@ RectifiedPair PairRectifier::Rectify(const cv::Mat& left_gray, const cv::Mat& ri
 }
 
 void RectifiedPair::ComputeSplineCoefficients() {
+  if (left.type() != CV_32FC1 || right.type() != CV_32FC1) {
+    throw InputError("RectifiedPair::ComputeSplineCoefficients: the images must be CV_32FC1");
+  }
   left_spline = BSplineCoefficients(left);
   right_spline = BSplineCoefficients(right);
 }
