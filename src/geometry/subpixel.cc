@@ -432,14 +432,51 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
     const bool free_slant = options.method == SubpixelMethod::kAffineLucasKanade;
     double gx = g[0], gy = g[1];
     warped.create(w, w, CV_64F);
-    cv::Mat grad_x(w, w, CV_64F), grad_y(w, w, CV_64F);
+    cv::Mat grad_x(w, w, CV_64F), grad_y(w, w, CV_64F, cv::Scalar(0));
+    // With the slant and the row fixed only d moves, by at most a pixel from the ZNCC peak before
+    // the fit counts as diverged: each window row is interpolated vertically once, over the
+    // columns that travel spans, and every iteration then takes 4 taps per pixel.
+    const bool rows_fixed = !free_slant && !vertical;
+    cv::Mat lines;
+    int c0 = 0;
+    if (rows_fixed) {
+      const double shear = (std::abs(gx) + std::abs(gy)) * r;
+      c0 = static_cast<int>(std::floor(left_rect.x - r - shear - d_peak - 1)) - 2;
+      const int c1 = static_cast<int>(std::ceil(left_rect.x + r + shear - d_peak + 1)) + 3;
+      lines = cv::Mat(w, c1 - c0 + 1, CV_64F, cv::Scalar(0));
+      const int iy = static_cast<int>(std::floor(left_rect.y));
+      const std::array<double, 4> wy = CubicWeights(kernel, left_rect.y - iy);
+      for (int v = -r; v <= r; ++v) {
+        double* line = lines.ptr<double>(v + r);
+        for (int m = 0; m < 4; ++m) {
+          const float* src = right.ptr<float>(std::clamp(iy + v - 1 + m, 0, size.height - 1));
+          for (int c = c0; c <= c1; ++c)
+            line[c - c0] += wy[m] * src[std::clamp(c, 0, size.width - 1)];
+        }
+      }
+    }
     for (int it = 0; it <= options.max_iterations; ++it) {
       for (int v = -r; v <= r; ++v) {
+        const double* line = rows_fixed ? lines.ptr<double>(v + r) : nullptr;
         for (int u = -r; u <= r; ++u) {
           const double xs = left_rect.x + u - (d + gx * u + gy * v);
-          if (!SampleWithGradient(
-                  right, kernel, xs, left_rect.y + v + dy, &warped.at<double>(v + r, u + r),
-                  &grad_x.at<double>(v + r, u + r), &grad_y.at<double>(v + r, u + r))) {
+          if (rows_fixed) {
+            const int ix = static_cast<int>(std::floor(xs));
+            const int first = ix - 1 - c0;
+            if (first < 0 || first + 3 >= lines.cols) {
+              out.status = SubpixelStatus::kOutOfImage;
+              return out;
+            }
+            const std::array<double, 4> wx = CubicWeights(kernel, xs - ix);
+            const std::array<double, 4> dwx = CubicWeightDerivatives(kernel, xs - ix);
+            const double* q = line + first;
+            warped.at<double>(v + r, u + r) =
+                wx[0] * q[0] + wx[1] * q[1] + wx[2] * q[2] + wx[3] * q[3];
+            grad_x.at<double>(v + r, u + r) =
+                dwx[0] * q[0] + dwx[1] * q[1] + dwx[2] * q[2] + dwx[3] * q[3];
+          } else if (!SampleWithGradient(
+                         right, kernel, xs, left_rect.y + v + dy, &warped.at<double>(v + r, u + r),
+                         &grad_x.at<double>(v + r, u + r), &grad_y.at<double>(v + r, u + r))) {
             out.status = SubpixelStatus::kOutOfImage;
             return out;
           }
