@@ -178,37 +178,43 @@ cv::Mat Sample(const cv::Mat& image, SubpixelInterpolation kernel, cv::Size size
   return out;
 }
 
-// A (2r+1)^2 window of the right image for the left window centred at `center` under a disparity
-// that varies over it, d + g[0] u + g[1] v at window offset (u, v), and a vertical offset dy:
-// pixel (u, v) samples (center.x + u - d - g[0] u - g[1] v, center.y + v + dy), bicubic. Every
-// row has the same vertical fraction, so a row is interpolated vertically once over the columns
-// it spans. The caller keeps the window two pixels inside the image.
-cv::Mat SampleSheared(const cv::Mat& image, SubpixelInterpolation kernel, cv::Point2d center, int r,
-                      double d, cv::Vec2d g, double dy) {
+// (2r+1)^2 windows of the right image for the left window centred at `center` under a disparity
+// that varies over it, d + k + g[0] u + g[1] v at window offset (u, v), and a vertical offset dy,
+// for k in [-s, s]: pixel (u, v) samples (center.x + u - d - k - g[0] u - g[1] v, center.y + v +
+// dy). The caller keeps the windows two pixels inside the image. A whole-pixel shift keeps every
+// pixel's fraction, so the rows are interpolated vertically once over the columns all shifts span
+// and each pixel's weights are computed once.
+std::vector<cv::Mat> SampleShearedShifts(const cv::Mat& image, SubpixelInterpolation kernel,
+                                         cv::Point2d center, int r, double d, cv::Vec2d g,
+                                         double dy, int s) {
   const int w = 2 * r + 1;
   const double y0 = center.y + dy;
   const int iy = static_cast<int>(std::floor(y0));
   const std::array<double, 4> wy = CubicWeights(kernel, y0 - iy);
-  cv::Mat out(w, w, CV_64F);
-  std::vector<double> line;
+  const double shear = (std::abs(g[0]) + std::abs(g[1])) * r;
+  const int c0 = static_cast<int>(std::floor(center.x - r - shear - d - s)) - 2;
+  const int c1 = static_cast<int>(std::ceil(center.x + r + shear - d + s)) + 3;
+  cv::Mat lines(w, c1 - c0 + 1, CV_64F, cv::Scalar(0));
   for (int v = -r; v <= r; ++v) {
-    const double x_first = center.x - r - d + g[0] * r - g[1] * v;  // u = -r
-    const double x_last = center.x + r - d - g[0] * r - g[1] * v;   // u = +r
-    const int c0 = static_cast<int>(std::floor(std::min(x_first, x_last))) - 1;
-    const int c1 = static_cast<int>(std::floor(std::max(x_first, x_last))) + 2;
-    line.assign(c1 - c0 + 1, 0.0);
+    double* line = lines.ptr<double>(v + r);
     for (int m = 0; m < 4; ++m) {
       const float* src = image.ptr<float>(std::clamp(iy + v - 1 + m, 0, image.rows - 1));
       for (int c = c0; c <= c1; ++c) line[c - c0] += wy[m] * src[std::clamp(c, 0, image.cols - 1)];
     }
-    double* dst = out.ptr<double>(v + r);
+  }
+  std::vector<cv::Mat> out(2 * s + 1);
+  for (cv::Mat& m : out) m.create(w, w, CV_64F);
+  for (int v = -r; v <= r; ++v) {
+    const double* line = lines.ptr<double>(v + r);
     for (int u = -r; u <= r; ++u) {
-      const double x = center.x + u - d - g[0] * u - g[1] * v;
+      const double x = center.x + u - d - g[0] * u - g[1] * v;  // at k = 0
       const int ix = static_cast<int>(std::floor(x));
       const std::array<double, 4> wx = CubicWeights(kernel, x - ix);
-      double value = 0;
-      for (int k = 0; k < 4; ++k) value += wx[k] * line[ix - 1 + k - c0];
-      dst[u + r] = value;
+      for (int k = -s; k <= s; ++k) {
+        const double* q = line + (ix - k - 1 - c0);
+        out[k + s].at<double>(v + r, u + r) =
+            wx[0] * q[0] + wx[1] * q[1] + wx[2] * q[2] + wx[3] * q[3];
+      }
     }
   }
   return out;
@@ -359,10 +365,9 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
     const int n = 2 * radius + 1;
     std::vector<double> score(2 * s + 1);
     if (sheared) {
-      for (int k = -s; k <= s; ++k) {
-        score[k + s] =
-            Zncc(left_window, SampleSheared(right, kernel, left_rect, radius, d + k, g, 0));
-      }
+      const std::vector<cv::Mat> windows =
+          SampleShearedShifts(right, kernel, left_rect, radius, d, g, 0, s);
+      for (int k = -s; k <= s; ++k) score[k + s] = Zncc(left_window, windows[k + s]);
     } else {
       const cv::Mat strip = Sample(right, kernel, {n + 2 * s, n}, {left_rect.x - d, left_rect.y});
       for (int k = -s; k <= s; ++k)
@@ -529,9 +534,9 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
     std::vector<double> c;
     if (sheared || dy != 0) {
       c.resize(2 * s + 1);
-      for (int k = -s; k <= s; ++k) {
-        c[k + s] = Zncc(small, SampleSheared(right, kernel, left_rect, rc, d + k, g, dy));
-      }
+      const std::vector<cv::Mat> windows =
+          SampleShearedShifts(right, kernel, left_rect, rc, d, g, dy, s);
+      for (int k = -s; k <= s; ++k) c[k + s] = Zncc(small, windows[k + s]);
     } else {
       c = search(small, rc, d);
     }
