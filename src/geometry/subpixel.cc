@@ -178,6 +178,24 @@ cv::Mat Sample(const cv::Mat& image, SubpixelInterpolation kernel, cv::Size size
   return out;
 }
 
+// Rows y0 - r .. y0 + r of `image` interpolated vertically (every row has the same fraction),
+// over columns c0..c1 (clamped to the image): (2r+1) x (c1 - c0 + 1), CV_64F. Windows that only
+// shift horizontally then take 4 taps per pixel from it.
+cv::Mat VerticalLines(const cv::Mat& image, SubpixelInterpolation kernel, double y0, int r, int c0,
+                      int c1) {
+  const int iy = static_cast<int>(std::floor(y0));
+  const std::array<double, 4> wy = CubicWeights(kernel, y0 - iy);
+  cv::Mat lines(2 * r + 1, c1 - c0 + 1, CV_64F, cv::Scalar(0));
+  for (int v = -r; v <= r; ++v) {
+    double* line = lines.ptr<double>(v + r);
+    for (int m = 0; m < 4; ++m) {
+      const float* src = image.ptr<float>(std::clamp(iy + v - 1 + m, 0, image.rows - 1));
+      for (int c = c0; c <= c1; ++c) line[c - c0] += wy[m] * src[std::clamp(c, 0, image.cols - 1)];
+    }
+  }
+  return lines;
+}
+
 // (2r+1)^2 windows of the right image for the left window centred at `center` under a disparity
 // that varies over it, d + k + g[0] u + g[1] v at window offset (u, v), and a vertical offset dy,
 // for k in [-s, s]: pixel (u, v) samples (center.x + u - d - k - g[0] u - g[1] v, center.y + v +
@@ -188,20 +206,10 @@ std::vector<cv::Mat> SampleShearedShifts(const cv::Mat& image, SubpixelInterpola
                                          cv::Point2d center, int r, double d, cv::Vec2d g,
                                          double dy, int s) {
   const int w = 2 * r + 1;
-  const double y0 = center.y + dy;
-  const int iy = static_cast<int>(std::floor(y0));
-  const std::array<double, 4> wy = CubicWeights(kernel, y0 - iy);
   const double shear = (std::abs(g[0]) + std::abs(g[1])) * r;
   const int c0 = static_cast<int>(std::floor(center.x - r - shear - d - s)) - 2;
   const int c1 = static_cast<int>(std::ceil(center.x + r + shear - d + s)) + 3;
-  cv::Mat lines(w, c1 - c0 + 1, CV_64F, cv::Scalar(0));
-  for (int v = -r; v <= r; ++v) {
-    double* line = lines.ptr<double>(v + r);
-    for (int m = 0; m < 4; ++m) {
-      const float* src = image.ptr<float>(std::clamp(iy + v - 1 + m, 0, image.rows - 1));
-      for (int c = c0; c <= c1; ++c) line[c - c0] += wy[m] * src[std::clamp(c, 0, image.cols - 1)];
-    }
-  }
+  const cv::Mat lines = VerticalLines(image, kernel, center.y + dy, r, c0, c1);
   std::vector<cv::Mat> out(2 * s + 1);
   for (cv::Mat& m : out) m.create(w, w, CV_64F);
   for (int v = -r; v <= r; ++v) {
@@ -276,12 +284,13 @@ PairRectifier::PairRectifier(const StereoRig& rig)
 RectifiedPair PairRectifier::Rectify(const cv::Mat& left_gray, const cv::Mat& right_gray) const {
   CheckRectifyInput(left_gray, "left", size_);
   CheckRectifyInput(right_gray, "right", size_);
-  RectifiedPair pair{Remap(left_gray, left_x_, left_y_),
-                     Remap(right_gray, right_x_, right_y_),
-                     cv::Point2d(margin_px_, margin_px_),
-                     left_invalid_sum_,
-                     right_invalid_sum_,
-                     left_content_};
+  RectifiedPair pair;
+  pair.left = Remap(left_gray, left_x_, left_y_);
+  pair.right = Remap(right_gray, right_x_, right_y_);
+  pair.origin = cv::Point2d(margin_px_, margin_px_);
+  pair.left_invalid_sum = left_invalid_sum_;
+  pair.right_invalid_sum = right_invalid_sum_;
+  pair.left_content = left_content_;
   pair.ComputeSplineCoefficients();
   return pair;
 }
@@ -448,17 +457,7 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
       const double shear = (std::abs(gx) + std::abs(gy)) * r;
       c0 = static_cast<int>(std::floor(left_rect.x - r - shear - d_peak - 1)) - 2;
       const int c1 = static_cast<int>(std::ceil(left_rect.x + r + shear - d_peak + 1)) + 3;
-      lines = cv::Mat(w, c1 - c0 + 1, CV_64F, cv::Scalar(0));
-      const int iy = static_cast<int>(std::floor(left_rect.y));
-      const std::array<double, 4> wy = CubicWeights(kernel, left_rect.y - iy);
-      for (int v = -r; v <= r; ++v) {
-        double* line = lines.ptr<double>(v + r);
-        for (int m = 0; m < 4; ++m) {
-          const float* src = right.ptr<float>(std::clamp(iy + v - 1 + m, 0, size.height - 1));
-          for (int c = c0; c <= c1; ++c)
-            line[c - c0] += wy[m] * src[std::clamp(c, 0, size.width - 1)];
-        }
-      }
+      lines = VerticalLines(right, kernel, left_rect.y, r, c0, c1);
     }
     for (int it = 0; it <= options.max_iterations; ++it) {
       for (int v = -r; v <= r; ++v) {
@@ -588,19 +587,10 @@ double BestZnccElsewhere(const RectifiedPair& pair, const cv::Point2d& left_rect
   // Window pixel (u, v) at disparity d samples x = x0(u, v) - d: its fraction, hence its cubic
   // weights, does not depend on d, so each row is interpolated vertically once over the columns
   // of the whole range and every disparity then takes 4 taps per pixel.
-  const int iy = static_cast<int>(std::floor(left_rect.y));
-  const std::array<double, 4> wy = CubicWeights(kernel, left_rect.y - iy);
   const double shear = (std::abs(g[0]) + std::abs(g[1])) * r;
   const int c0 = static_cast<int>(std::floor(left_rect.x - r - shear - d_last)) - 2;
   const int c1 = static_cast<int>(std::ceil(left_rect.x + r + shear - d_first)) + 3;
-  cv::Mat lines(w, c1 - c0 + 1, CV_64F, cv::Scalar(0));
-  for (int v = -r; v <= r; ++v) {
-    double* line = lines.ptr<double>(v + r);
-    for (int m = 0; m < 4; ++m) {
-      const float* src = right.ptr<float>(std::clamp(iy + v - 1 + m, 0, size.height - 1));
-      for (int c = c0; c <= c1; ++c) line[c - c0] += wy[m] * src[std::clamp(c, 0, size.width - 1)];
-    }
-  }
+  const cv::Mat lines = VerticalLines(right, kernel, left_rect.y, r, c0, c1);
   std::vector<int> base(n);  // column of the first tap at d = 0, relative to c0
   std::vector<std::array<double, 4>> wx(n);
   for (int v = -r, k = 0; v <= r; ++v) {

@@ -13,13 +13,21 @@ namespace {
 
 using testing::SinusoidTexture;
 
+// Fine texture (periods down to 3.3 px, still below the Nyquist limit) where interpolation
+// matters: a window sampled between pixels is smoothed the more the nearer the half pixel.
+double FineTexture(double x, double y) {
+  return 128 + 35 * std::sin(1.9 * x + 0.3 * y) + 30 * std::sin(1.3 * x - 0.9 * y + 1.0) +
+         25 * std::sin(0.7 * x + 1.7 * y + 2.0);
+}
+
 // Rectified pair of a fronto-parallel textured plane at disparity d: right(x) = left(x + d).
-RectifiedPair ShiftedPair(double disparity_px, cv::Size size = {200, 120}) {
+RectifiedPair ShiftedPair(double disparity_px, cv::Size size = {200, 120},
+                          double (*texture)(double, double) = SinusoidTexture) {
   RectifiedPair p{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
   for (int y = 0; y < size.height; ++y) {
     for (int x = 0; x < size.width; ++x) {
-      p.left.at<float>(y, x) = static_cast<float>(SinusoidTexture(x, y));
-      p.right.at<float>(y, x) = static_cast<float>(SinusoidTexture(x + disparity_px, y));
+      p.left.at<float>(y, x) = static_cast<float>(texture(x, y));
+      p.right.at<float>(y, x) = static_cast<float>(texture(x + disparity_px, y));
     }
   }
   p.ComputeSplineCoefficients();
@@ -77,13 +85,6 @@ TEST(SubpixelTest, ShearedWindowMatchesAFloorSeenObliquely) {
   EXPECT_THROW(RefineDisparity(pair, {100, 60}, 20, o, {NAN, 0.0}), InputError);
 }
 
-// Fine texture (periods down to 3.3 px, still below the Nyquist limit) where interpolation
-// matters: a window sampled between pixels is smoothed the more the nearer the half pixel.
-double FineTexture(double x, double y) {
-  return 128 + 35 * std::sin(1.9 * x + 0.3 * y) + 30 * std::sin(1.3 * x - 0.9 * y + 1.0) +
-         25 * std::sin(0.7 * x + 1.7 * y + 2.0);
-}
-
 TEST(SubpixelTest, BSplineSamplingBiasesTheDisparityLessThanCubicConvolution) {
   // Worst mean error over the sub-pixel fractions of the disparity, at whole-pixel left points
   // (propagation's corners), per interpolation.
@@ -94,15 +95,7 @@ TEST(SubpixelTest, BSplineSamplingBiasesTheDisparityLessThanCubicConvolution) {
     o.interpolation = kernel;
     for (int eighth = 0; eighth < 8; ++eighth) {
       const double d_true = 12 + eighth / 8.0;
-      const cv::Size size(200, 120);
-      RectifiedPair pair{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
-      for (int y = 0; y < size.height; ++y) {
-        for (int x = 0; x < size.width; ++x) {
-          pair.left.at<float>(y, x) = static_cast<float>(FineTexture(x, y));
-          pair.right.at<float>(y, x) = static_cast<float>(FineTexture(x + d_true, y));
-        }
-      }
-      pair.ComputeSplineCoefficients();
+      const RectifiedPair pair = ShiftedPair(d_true, {200, 120}, FineTexture);
       double sum = 0;
       int n = 0;
       for (int y = 30; y <= 90; y += 10) {
