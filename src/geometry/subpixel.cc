@@ -228,6 +228,21 @@ std::vector<cv::Mat> SampleShearedShifts(const cv::Mat& image, SubpixelInterpola
   return out;
 }
 
+// The images `kernel` samples: the pair's own, or their spline coefficients (InputError naming
+// `caller` when the pair has none).
+std::pair<const cv::Mat&, const cv::Mat&> SampledImages(const RectifiedPair& pair,
+                                                        SubpixelInterpolation kernel,
+                                                        const char* caller) {
+  if (kernel != SubpixelInterpolation::kCubicBSpline) return {pair.left, pair.right};
+  if (pair.left_spline.size() != pair.left.size() ||
+      pair.right_spline.size() != pair.right.size()) {
+    throw InputError(std::string(caller) +
+                     ": interpolation cubic_bspline needs the pair's spline coefficients "
+                     "(RectifiedPair::ComputeSplineCoefficients)");
+  }
+  return {pair.left_spline, pair.right_spline};
+}
+
 // Zero-mean normalized cross-correlation of two equal-size windows; `b` may be a column range.
 double Zncc(const cv::Mat& a, const cv::Mat& b) {
   cv::Scalar ma, sa, mb, sb;
@@ -281,7 +296,8 @@ PairRectifier::PairRectifier(const StereoRig& rig)
       {-1, -1}, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
 }
 
-RectifiedPair PairRectifier::Rectify(const cv::Mat& left_gray, const cv::Mat& right_gray) const {
+RectifiedPair PairRectifier::Rectify(const cv::Mat& left_gray, const cv::Mat& right_gray,
+                                     bool spline_coefficients) const {
   CheckRectifyInput(left_gray, "left", size_);
   CheckRectifyInput(right_gray, "right", size_);
   RectifiedPair pair;
@@ -291,7 +307,7 @@ RectifiedPair PairRectifier::Rectify(const cv::Mat& left_gray, const cv::Mat& ri
   pair.left_invalid_sum = left_invalid_sum_;
   pair.right_invalid_sum = right_invalid_sum_;
   pair.left_content = left_content_;
-  pair.ComputeSplineCoefficients();
+  if (spline_coefficients) pair.ComputeSplineCoefficients();
   return pair;
 }
 
@@ -303,9 +319,9 @@ void RectifiedPair::ComputeSplineCoefficients() {
   right_spline = BSplineCoefficients(right);
 }
 
-RectifiedPair RectifyPair(const StereoRig& rig, const cv::Mat& left_gray,
-                          const cv::Mat& right_gray) {
-  return PairRectifier(rig).Rectify(left_gray, right_gray);
+RectifiedPair RectifyPair(const StereoRig& rig, const cv::Mat& left_gray, const cv::Mat& right_gray,
+                          bool spline_coefficients) {
+  return PairRectifier(rig).Rectify(left_gray, right_gray, spline_coefficients);
 }
 
 SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left_rect_in_frame,
@@ -321,15 +337,7 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
     throw InputError("RefineDisparity: the disparity gradient must be finite");
   }
   const SubpixelInterpolation kernel = options.interpolation;
-  const bool spline = kernel == SubpixelInterpolation::kCubicBSpline;
-  if (spline && (pair.left_spline.size() != pair.left.size() ||
-                 pair.right_spline.size() != pair.right.size())) {
-    throw InputError(
-        "RefineDisparity: interpolation cubic_bspline needs the pair's spline "
-        "coefficients (RectifiedPair::ComputeSplineCoefficients)");
-  }
-  const cv::Mat& left = spline ? pair.left_spline : pair.left;
-  const cv::Mat& right = spline ? pair.right_spline : pair.right;
+  const auto [left, right] = SampledImages(pair, kernel, "RefineDisparity");
   SubpixelMatch out;
   out.disparity_px = disparity_px;
   const int r = options.window_radius_px;
@@ -566,12 +574,7 @@ double BestZnccElsewhere(const RectifiedPair& pair, const cv::Point2d& left_rect
   const int r = radius_px, w = 2 * r + 1, n = w * w;
   const cv::Vec2d g = disparity_gradient;
   const cv::Size size = pair.left.size();
-  const bool spline = kernel == SubpixelInterpolation::kCubicBSpline;
-  if (spline && (pair.left_spline.size() != size || pair.right_spline.size() != size)) {
-    throw InputError("BestZnccElsewhere: cubic_bspline needs the pair's spline coefficients");
-  }
-  const cv::Mat& left = spline ? pair.left_spline : pair.left;
-  const cv::Mat& right = spline ? pair.right_spline : pair.right;
+  const auto [left, right] = SampledImages(pair, kernel, "BestZnccElsewhere");
   const int d_first = static_cast<int>(std::ceil(d_min_px));
   const int d_last = static_cast<int>(std::floor(d_max_px));
   if (d_last < d_first || !(left_rect.x - r - 2 >= 0 && left_rect.x + r + 2 <= size.width - 1 &&

@@ -154,8 +154,10 @@ class PairRectifier {
  public:
   explicit PairRectifier(const StereoRig& rig);
   // Rectifies a grey pair (CV_8UC1, CV_16UC1 or CV_32FC1 of the rig's image size; InputError
-  // otherwise). Thread-safe.
-  RectifiedPair Rectify(const cv::Mat& left_gray, const cv::Mat& right_gray) const;
+  // otherwise), with the spline coefficients unless the pair is not refined with
+  // cubic_bspline (they cost two prefilter passes). Thread-safe.
+  RectifiedPair Rectify(const cv::Mat& left_gray, const cv::Mat& right_gray,
+                        bool spline_coefficients = true) const;
 
  private:
   cv::Size size_;  // of the input images
@@ -164,9 +166,9 @@ class PairRectifier {
   cv::Mat left_invalid_sum_, right_invalid_sum_, left_content_;
 };
 
-// PairRectifier(rig).Rectify(left_gray, right_gray): for one pair of a rig.
-RectifiedPair RectifyPair(const StereoRig& rig, const cv::Mat& left_gray,
-                          const cv::Mat& right_gray);
+// PairRectifier(rig).Rectify(left_gray, right_gray, spline_coefficients): for one pair of a rig.
+RectifiedPair RectifyPair(const StereoRig& rig, const cv::Mat& left_gray, const cv::Mat& right_gray,
+                          bool spline_coefficients = true);
 
 struct SubpixelMatch {
   SubpixelStatus status = SubpixelStatus::kRefined;
@@ -186,11 +188,11 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
 
 // The highest ZNCC of the left window of radius `radius_px` at `left_rect` against right windows
 // at the whole disparities d in [d_min_px, d_max_px] farther than exclude_px from d_center_px,
-// sheared by `disparity_gradient` as in RefineDisparity; -1 where none is inside the image. A
+// sheared by `disparity_gradient` and sampled by `interpolation` as in RefineDisparity; -1 where
+// none is inside the image. A
 // repeated pattern (a chessboard, a regular coral) correlates about as well one period away.
-double BestZnccElsewhere(
-    const RectifiedPair& pair, const cv::Point2d& left_rect, int radius_px, double d_min_px,
-    double d_max_px, double d_center_px, double exclude_px, cv::Vec2d disparity_gradient = {0, 0},
-    SubpixelInterpolation interpolation = SubpixelInterpolation::kCubicConvolution);
+double BestZnccElsewhere(const RectifiedPair& pair, const cv::Point2d& left_rect, int radius_px,
+                         double d_min_px, double d_max_px, double d_center_px, double exclude_px,
+                         cv::Vec2d disparity_gradient, SubpixelInterpolation interpolation);
 
 }  // namespace reefmesh

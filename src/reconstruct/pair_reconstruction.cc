@@ -209,10 +209,13 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
     r.status = r.filters.num_kept() > 0 ? PairStatus::kUncalibrated : PairStatus::kNoMatches;
     return r;
   }
+  // Spline coefficients only for a pair the sub-pixel stage samples with cubic_bspline.
+  const bool splines =
+      options.filters.subpixel.interpolation == SubpixelInterpolation::kCubicBSpline;
   RectifiedPair rectified;
   if (options.filters.subpixel.enabled) {
-    rectified = rectifier ? rectifier->Rectify(left_gray, right_gray)
-                          : RectifyPair(*rig, left_gray, right_gray);
+    rectified = rectifier ? rectifier->Rectify(left_gray, right_gray, splines)
+                          : RectifyPair(*rig, left_gray, right_gray, splines);
   }
   r.filters = FilterMatches(*rig, left_px, right_px, options.filters,
                             options.filters.subpixel.enabled ? &rectified : nullptr);
@@ -235,8 +238,10 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
     const bool need_enhanced = options.propagation.on_enhanced &&
                                !options.filters.subpixel.on_enhanced && !left_enhanced.empty();
     if (need_enhanced) {
-      enhanced = rectifier ? rectifier->Rectify(left_enhanced, right_enhanced)
-                           : RectifyPair(*rig, left_enhanced, right_enhanced);
+      // Only its left image is used (for corners) unless the matching runs on it too.
+      const bool enhanced_splines = splines && options.propagation.match_on_enhanced;
+      enhanced = rectifier ? rectifier->Rectify(left_enhanced, right_enhanced, enhanced_splines)
+                           : RectifyPair(*rig, left_enhanced, right_enhanced, enhanced_splines);
     }
     const RectifiedPair& match_on =
         need_enhanced && options.propagation.match_on_enhanced ? enhanced : rectified;
