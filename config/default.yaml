@@ -67,9 +67,12 @@ features:
     # Gaussian blur of the first octave's base image (> 0).
     sigma: 1.6
     # Build the first octave on a 2x upsampled image (Lowe, cv::SIFT); false starts at the input
-    # resolution: about 4x less detection work, about half the keypoints (docs/run.md: the
-    # 1280x720 run at 1.3x instead of 0.7x real time, median error 4.7 instead of 4.2 mm).
+    # resolution: about 4x less detection work, about half the keypoints.
     upsample: true
+    # ...but only for detection images of at most this many megapixels (0: any size). Small images
+    # need the 2x octave's fine keypoints; 720p and larger have enough at their own resolution, and
+    # there it quadruples detection time (docs/pair.md, "Session 15").
+    upsample_max_mpx: 0.4
     # Detect on the image scaled by 1/downscale (>= 1) and map keypoints back to full-resolution
     # coordinates: the speed knob (SIFT time scales with the pixel count).
     downscale: 1
@@ -383,7 +386,7 @@ sync:
     # A match agrees with the epipolar geometry when its rectified rows differ by less (pixels of
     # the full-resolution rectified images, > 0).
     max_row_error_px: 1
-    features: {'akaze': {'descriptor': 'mldb', 'descriptor_channels': 3, 'descriptor_size': 0, 'diffusivity': 'pm_g2', 'octave_layers': 4, 'octaves': 4, 'threshold': 0.001}, 'brisk': {'octaves': 3, 'pattern_scale': 1, 'threshold': 30}, 'orb': {'edge_threshold': 31, 'fast_threshold': 20, 'first_level': 0, 'levels': 8, 'max_features': 5000, 'patch_size': 31, 'scale_factor': 1.2, 'score': 'harris'}, 'sift': {'contrast_threshold': 0.04, 'downscale': 2, 'edge_threshold': 10, 'max_features': 1000, 'octave_layers': 3, 'sigma': 1.6, 'upsample': true, 'min_keypoints_per_mpx': 0, 'low_contrast_factor': 0.25}, 'type': 'sift'}
+    features: {'akaze': {'descriptor': 'mldb', 'descriptor_channels': 3, 'descriptor_size': 0, 'diffusivity': 'pm_g2', 'octave_layers': 4, 'octaves': 4, 'threshold': 0.001}, 'brisk': {'octaves': 3, 'pattern_scale': 1, 'threshold': 30}, 'orb': {'edge_threshold': 31, 'fast_threshold': 20, 'first_level': 0, 'levels': 8, 'max_features': 5000, 'patch_size': 31, 'scale_factor': 1.2, 'score': 'harris'}, 'sift': {'contrast_threshold': 0.04, 'downscale': 2, 'edge_threshold': 10, 'max_features': 1000, 'octave_layers': 3, 'sigma': 1.6, 'upsample': true, 'upsample_max_mpx': 0.4, 'min_keypoints_per_mpx': 0, 'low_contrast_factor': 0.25}, 'type': 'sift'}
     # Descriptor matching.
     match:
       # Nearest-neighbour search: brute_force (exact) or flann (approximate, faster on many

@@ -34,6 +34,15 @@ void ToInputPixels(const cv::Mat& gray, const cv::Mat& image, Features* f) {
   }
 }
 
+}  // namespace
+
+bool SiftUpsamples(const SiftOptions& o, cv::Size detection_size) {
+  const double mpx = static_cast<double>(detection_size.area()) * 1e-6;
+  return o.upsample && (o.upsample_max_mpx <= 0.0 || mpx <= o.upsample_max_mpx);
+}
+
+namespace {
+
 Features DetectSift(const cv::Mat& gray, const SiftOptions& o) {
   cv::Mat image = gray;
   if (o.downscale > 1.0) {
@@ -55,7 +64,7 @@ Features DetectSift(const cv::Mat& gray, const SiftOptions& o) {
     ~InUse() { *flag = was; }
   } in_use{&kept_in_use, kept_in_use};
   kept_in_use = true;
-  scale_space.Build(image, o.octave_layers, o.sigma, o.upsample);
+  scale_space.Build(image, o.octave_layers, o.sigma, SiftUpsamples(o, image.size()));
   Features f;
   scale_space.DetectAndCompute(o.max_features, o.contrast_threshold, o.edge_threshold, &f.keypoints,
                                &f.descriptors);
@@ -129,6 +138,7 @@ Status SiftOptions::Check() const {
       CheckPositive("contrast_threshold", contrast_threshold),
       CheckPositive("edge_threshold", edge_threshold),
       CheckPositive("sigma", sigma),
+      CheckAtLeast("upsample_max_mpx", upsample_max_mpx, 0.0),
       CheckRange("downscale", downscale, 1.0, 64.0),
       CheckAtLeast("min_keypoints_per_mpx", min_keypoints_per_mpx, 0.0),
       CheckRange("low_contrast_factor", low_contrast_factor, 1e-6, 1.0),

@@ -42,6 +42,10 @@ struct SiftOptions {
   // Build the first octave on a 2x upsampled image (Lowe, cv::SIFT); false starts at the input
   // resolution: about 4x less detection work, about half the keypoints.
   bool upsample = true;
+  // ...but only for detection images of at most this many megapixels (0: any size). Small images
+  // need the 2x octave's fine keypoints; 720p and larger have enough at their own resolution, and
+  // there it quadruples detection time (docs/pair.md, "Session 15").
+  double upsample_max_mpx = 0.4;
   // Detect on the image scaled by 1/downscale (>= 1) and map keypoints back to full-resolution
   // coordinates: the speed knob (SIFT time scales with the pixel count).
   double downscale = 1.0;
@@ -60,6 +64,7 @@ struct SiftOptions {
     v("edge_threshold", edge_threshold);
     v("sigma", sigma);
     v("upsample", upsample);
+    v("upsample_max_mpx", upsample_max_mpx);
     v("downscale", downscale);
     v("min_keypoints_per_mpx", min_keypoints_per_mpx);
     v("low_contrast_factor", low_contrast_factor);
@@ -214,6 +219,10 @@ struct Features {
 // keypoints (an empty result, not an error). Throws InputError for an empty image, another
 // type, or options that fail Check().
 Features DetectFeatures(const cv::Mat& gray, const FeatureOptions& options);
+
+// Whether SIFT builds its first octave on a 2x upsampled image for a detection image (the input
+// after `downscale`) of this size: `upsample`, limited by `upsample_max_mpx`.
+bool SiftUpsamples(const SiftOptions& options, cv::Size detection_size);
 
 // The norm that matches a descriptor matrix: NORM_L2 for CV_32F, NORM_HAMMING for CV_8U. Throws
 // InputError for other depths.

@@ -243,14 +243,34 @@ std::pair<const cv::Mat&, const cv::Mat&> SampledImages(const RectifiedPair& pai
   return {pair.left_spline, pair.right_spline};
 }
 
-// Zero-mean normalized cross-correlation of two equal-size windows; `b` may be a column range.
+// Zero-mean normalized cross-correlation of two equal-size CV_64F windows; `b` may be a column
+// range. Plain loops over the rows: the windows are 11x11, where cv::meanStdDev and matrix
+// expressions spend more on dispatch and temporaries than on the arithmetic.
 double Zncc(const cv::Mat& a, const cv::Mat& b) {
-  cv::Scalar ma, sa, mb, sb;
-  cv::meanStdDev(a, ma, sa);
-  cv::meanStdDev(b, mb, sb);
-  if (sa[0] <= 0 || sb[0] <= 0) return -1.0;
+  double sum_a = 0, sum_b = 0;
+  for (int y = 0; y < a.rows; ++y) {
+    const double* pa = a.ptr<double>(y);
+    const double* pb = b.ptr<double>(y);
+    for (int x = 0; x < a.cols; ++x) {
+      sum_a += pa[x];
+      sum_b += pb[x];
+    }
+  }
   const double n = static_cast<double>(a.total());
-  return ((a - ma[0]).dot(b - mb[0])) / (n * sa[0] * sb[0]);
+  const double mean_a = sum_a / n, mean_b = sum_b / n;
+  double aa = 0, bb = 0, ab = 0;
+  for (int y = 0; y < a.rows; ++y) {
+    const double* pa = a.ptr<double>(y);
+    const double* pb = b.ptr<double>(y);
+    for (int x = 0; x < a.cols; ++x) {
+      const double da = pa[x] - mean_a, db = pb[x] - mean_b;
+      aa += da * da;
+      bb += db * db;
+      ab += da * db;
+    }
+  }
+  if (aa <= 0 || bb <= 0) return -1.0;
+  return ab / std::sqrt(aa * bb);
 }
 
 }  // namespace

@@ -111,6 +111,39 @@ TEST(DetectFeaturesTest, SiftMaxFeaturesIsABudget) {
   EXPECT_LE(DetectFeatures(image, o).keypoints.size(), 100u);
 }
 
+TEST(DetectFeaturesTest, SiftUpsamplesOnlyImagesUpToTheMegapixelLimit) {
+  SiftOptions o;
+  o.upsample_max_mpx = 0.4;
+  EXPECT_TRUE(SiftUpsamples(o, cv::Size(450, 375)));   // Middlebury
+  EXPECT_TRUE(SiftUpsamples(o, cv::Size(640, 480)));   // VGA, 0.307 Mpx
+  EXPECT_FALSE(SiftUpsamples(o, cv::Size(960, 540)));  // 0.518 Mpx
+  EXPECT_FALSE(SiftUpsamples(o, cv::Size(1280, 720)));
+  o.upsample_max_mpx = 0.0;  // no limit
+  EXPECT_TRUE(SiftUpsamples(o, cv::Size(3840, 2160)));
+  o.upsample = false;
+  EXPECT_FALSE(SiftUpsamples(o, cv::Size(450, 375)));
+
+  // The limit applies to the detection image: above it, detection equals upsample=false.
+  const cv::Mat image = Texture(240, 320);  // 0.077 Mpx
+  FeatureOptions limited = OfType(FeatureType::kSift);
+  limited.sift.upsample_max_mpx = 0.05;
+  FeatureOptions plain = OfType(FeatureType::kSift);
+  plain.sift.upsample = false;
+  const Features a = DetectFeatures(image, limited);
+  const Features b = DetectFeatures(image, plain);
+  ASSERT_GT(a.keypoints.size(), 0u);
+  ASSERT_EQ(a.keypoints.size(), b.keypoints.size());
+  for (size_t i = 0; i < a.keypoints.size(); ++i) EXPECT_EQ(a.keypoints[i].pt, b.keypoints[i].pt);
+  // Detecting at half size brings the same image under the limit, so the 2x octave returns.
+  limited.sift.downscale = 2.0;
+  limited.sift.upsample_max_mpx = 0.05;
+  bool finest_octave = false;
+  for (const cv::KeyPoint& k : DetectFeatures(image, limited).keypoints) {
+    finest_octave |= (k.octave & 255) == 255;
+  }
+  EXPECT_TRUE(finest_octave);
+}
+
 TEST(DetectFeaturesTest, SiftWithoutUpsamplingDropsTheFinestOctave) {
   const cv::Mat image = Texture(240, 320);
   FeatureOptions o = OfType(FeatureType::kSift);
