@@ -516,23 +516,50 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
       }
       if (it == options.max_iterations) break;  // the last pass only samples the final warp
       using Vector6d = Eigen::Matrix<double, 6, 1>;
-      Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
-      Vector6d b = Vector6d::Zero();
-      for (int v = -r; v <= r; ++v) {
-        for (int u = -r; u <= r; ++u) {
-          const double ix = grad_x.at<double>(v + r, u + r);
-          const double iy = vertical ? grad_y.at<double>(v + r, u + r) : 0.0;
-          Vector6d a;
-          a << ix, free_slant ? ix * u : 0.0, free_slant ? ix * v : 0.0, -iy,
-              tmpl.at<double>(v + r, u + r), 1.0;
-          H += a * a.transpose();
-          b += a * warped.at<double>(v + r, u + r);
+      Vector6d theta = Vector6d::Zero();
+      if (rows_fixed) {
+        // Only (d, a, b) move: the 3x3 normal equations, without the pinned rows' zeros.
+        // Plain sums: Eigen's rank update of a 3x3 is an out-of-line call per pixel.
+        double xx = 0, xt = 0, x1 = 0, tt = 0, t1 = 0, xw = 0, tw = 0, w1 = 0;
+        for (int y = 0; y < w; ++y) {
+          const double* gx_row = grad_x.ptr<double>(y);
+          const double* t_row = tmpl.ptr<double>(y);
+          const double* w_row = warped.ptr<double>(y);
+          for (int x = 0; x < w; ++x) {
+            const double ix = gx_row[x], t = t_row[x], wv = w_row[x];
+            xx += ix * ix;
+            xt += ix * t;
+            x1 += ix;
+            tt += t * t;
+            t1 += t;
+            xw += ix * wv;
+            tw += t * wv;
+            w1 += wv;
+          }
         }
+        Eigen::Matrix3d H;
+        H << xx, xt, x1, xt, tt, t1, x1, t1, static_cast<double>(w * w);
+        const Eigen::Vector3d t = H.ldlt().solve(Eigen::Vector3d(xw, tw, w1));
+        theta << t[0], 0.0, 0.0, 0.0, t[1], t[2];
+      } else {
+        Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+        Vector6d b = Vector6d::Zero();
+        for (int v = -r; v <= r; ++v) {
+          for (int u = -r; u <= r; ++u) {
+            const double ix = grad_x.at<double>(v + r, u + r);
+            const double iy = vertical ? grad_y.at<double>(v + r, u + r) : 0.0;
+            Vector6d a;
+            a << ix, free_slant ? ix * u : 0.0, free_slant ? ix * v : 0.0, -iy,
+                tmpl.at<double>(v + r, u + r), 1.0;
+            H += a * a.transpose();
+            b += a * warped.at<double>(v + r, u + r);
+          }
+        }
+        // Pinned parameters get a unit diagonal and no gradient: their increment is 0.
+        if (!vertical) H(3, 3) = 1.0;
+        if (!free_slant) H(1, 1) = H(2, 2) = 1.0;
+        theta = H.ldlt().solve(b);
       }
-      // Pinned parameters get a unit diagonal and no gradient: their increment is 0.
-      if (!vertical) H(3, 3) = 1.0;
-      if (!free_slant) H(1, 1) = H(2, 2) = 1.0;
-      const Vector6d theta = H.ldlt().solve(b);
       if (!theta.allFinite()) break;
       d += theta[0];
       gx += theta[1];
