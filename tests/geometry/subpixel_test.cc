@@ -23,7 +23,9 @@ double FineTexture(double x, double y) {
 // Rectified pair of a fronto-parallel textured plane at disparity d: right(x) = left(x + d).
 RectifiedPair ShiftedPair(double disparity_px, cv::Size size = {200, 120},
                           double (*texture)(double, double) = SinusoidTexture) {
-  RectifiedPair p{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
+  RectifiedPair p;
+  p.left = cv::Mat(size, CV_32F);
+  p.right = cv::Mat(size, CV_32F);
   for (int y = 0; y < size.height; ++y) {
     for (int x = 0; x < size.width; ++x) {
       p.left.at<float>(y, x) = static_cast<float>(texture(x, y));
@@ -59,7 +61,9 @@ TEST(SubpixelTest, ShearedWindowMatchesAFloorSeenObliquely) {
   // FLSea pair's is 0.38), so it changes by 3.5 px over an 11-pixel window.
   const double a = 4.0, gy = 0.35;
   const cv::Size size(200, 120);
-  RectifiedPair pair{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
+  RectifiedPair pair;
+  pair.left = cv::Mat(size, CV_32F);
+  pair.right = cv::Mat(size, CV_32F);
   for (int y = 0; y < size.height; ++y) {
     for (int x = 0; x < size.width; ++x) {
       pair.left.at<float>(y, x) = static_cast<float>(SinusoidTexture(x, y));
@@ -142,7 +146,9 @@ TEST(SubpixelTest, ReportsFailures) {
   EXPECT_EQ(RefineDisparity(pair, {100, 60}, 99, o).status, SubpixelStatus::kOutOfImage);
   EXPECT_EQ(RefineDisparity(pair, {100, 60}, 13.0, o).status, SubpixelStatus::kPeakAtBorder);
 
-  RectifiedPair flat{cv::Mat(120, 200, CV_32F, cv::Scalar(90)), cv::Mat(120, 200, CV_32F, 90.0)};
+  RectifiedPair flat;
+  flat.left = cv::Mat(120, 200, CV_32F, cv::Scalar(90));
+  flat.right = cv::Mat(120, 200, CV_32F, 90.0);
   flat.ComputeSplineCoefficients();
   EXPECT_EQ(RefineDisparity(flat, {100, 60}, 10, o).status, SubpixelStatus::kLowTexture);
 
@@ -158,7 +164,9 @@ TEST(SubpixelTest, ReportsFailures) {
 
 // Left columns below `edge` show a plane at disparity d_near, the rest one at d_far.
 RectifiedPair DepthEdgePair(double d_near, double d_far, int edge, cv::Size size = {200, 120}) {
-  RectifiedPair p{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
+  RectifiedPair p;
+  p.left = cv::Mat(size, CV_32F);
+  p.right = cv::Mat(size, CV_32F);
   for (int y = 0; y < size.height; ++y) {
     for (int x = 0; x < size.width; ++x) {
       p.left.at<float>(y, x) = static_cast<float>(SinusoidTexture(x, y));

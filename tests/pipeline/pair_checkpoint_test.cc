@@ -80,7 +80,9 @@ void ExpectIdentical(const PairObservation& a, const PairObservation& b) {
        {std::pair{&a.motion_gray, &b.motion_gray}, std::pair{&a.motion_color, &b.motion_color}}) {
     ASSERT_EQ(ia->type(), ib->type());
     ASSERT_EQ(ia->size(), ib->size());
-    if (!ia->empty()) EXPECT_EQ(cv::norm(*ia, *ib, cv::NORM_INF), 0.0);
+    if (!ia->empty()) {
+      EXPECT_EQ(cv::norm(*ia, *ib, cv::NORM_INF), 0.0);
+    }
   }
   const cv::Mat& da = a.keypoint_descriptors;
   const cv::Mat& db = b.keypoint_descriptors;
