@@ -54,7 +54,7 @@ class RunDiveTest : public ::testing::Test {
   std::string Right() const { return (dir_ / "right.mp4").string(); }
   std::string Calib() const { return (dir_ / "calib.yaml").string(); }
   RunCommandArgs Args(const std::string& out) const {
-    return {{Left()}, {Right()}, Calib(), (dir_ / out).string()};
+    return {{Left()}, {Right()}, Calib(), (dir_ / out).string(), std::nullopt};
   }
   static Config TinyConfig() {
     return LoadConfig("", {"select.analysis_width_px=160", "sync.max_offset_frames=8",
