@@ -26,7 +26,9 @@ struct SlantedPlane {
   double (*texture)(double, double) = SinusoidTexture;
   double Disparity(const cv::Point2d& p) const { return a + b * p.x + c * p.y; }
   RectifiedPair Render(cv::Size size) const {
-    RectifiedPair pair{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
+    RectifiedPair pair;
+    pair.left = cv::Mat(size, CV_32F);
+    pair.right = cv::Mat(size, CV_32F);
     for (int y = 0; y < size.height; ++y) {
       for (int x = 0; x < size.width; ++x) {
         pair.left.at<float>(y, x) = static_cast<float>(texture(x, y));
@@ -172,7 +174,9 @@ TEST(PropagationTest, SemiGlobalPriorLeavesDepthEdgesAlone) {
   auto texture = [&](double x, double y, bool front) {
     return front ? SinusoidTexture(x + 37.3, y + 11.1) : SinusoidTexture(x, y);
   };
-  RectifiedPair pair{cv::Mat(size, CV_32F), cv::Mat(size, CV_32F)};
+  RectifiedPair pair;
+  pair.left = cv::Mat(size, CV_32F);
+  pair.right = cv::Mat(size, CV_32F);
   for (int y = 0; y < size.height; ++y) {
     for (int x = 0; x < size.width; ++x) {
       pair.left.at<float>(y, x) = static_cast<float>(texture(x, y, square.contains({x, y})));
