@@ -8,7 +8,9 @@
 # is rendered once and cached in WORK. The machine may be shared: the load average is printed
 # next to every figure.
 # Usage: benchmarks/run_benchmark.sh [path/to/reefmesh] [work dir]   (env DURATION_S, default 6;
-#   env SET="key=value ..." passes each as --set to every run, e.g. SET=features.sift.upsample=false)
+#   env SET="key=value ..." passes each as --set to every run, e.g. SET=features.sift.upsample=false;
+#   env REPEAT=N runs the three N times in turn and reports each one's fastest wall time and its
+#   median peak RSS: on a shared machine one run's timing can be off by 2x)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=$(realpath "${1:-build/bin/reefmesh}")
@@ -26,7 +28,7 @@ fi
 # peak RSS (run.json and /usr/bin/time -v) and the 1-minute load average at the start.
 run() {
   local name=$1 threads=$2 chapters=$3
-  local out=$WORK/out_$name
+  local out=$WORK/out_$name.$round
   rm -rf "$out"
   local load
   load=$(cut -d' ' -f1 /proc/loadavg)
@@ -48,13 +50,23 @@ PY
 
 short=$DIVE/left.mp4
 long=$short,$short,$short,$short,$short
-run short2 2 "$short"
-run short1 1 "$short"
-run long2 2 "$long"
-python3 - "$WORK" <<'PY'
-import json, sys
-w = sys.argv[1]
-j = {n: json.load(open(f"{w}/out_{n}/run.json")) for n in ("short1", "short2", "long2")}
+REPEAT=${REPEAT:-1}
+for ((round = 1; round <= REPEAT; ++round)); do
+  run short2 2 "$short"
+  run short1 1 "$short"
+  run long2 2 "$long"
+done
+python3 - "$WORK" "$REPEAT" <<'PY'
+import json, statistics, sys
+w, repeat = sys.argv[1], int(sys.argv[2])
+j = {}
+for n in ("short1", "short2", "long2"):
+    runs = [json.load(open(f"{w}/out_{n}.{r}/run.json")) for r in range(1, repeat + 1)]
+    best = dict(min(runs, key=lambda r: r["wall_s"]))
+    best["peak_rss_mb"] = statistics.median(r["peak_rss_mb"] for r in runs)
+    j[n] = best
+if repeat > 1:
+    print(f"over {repeat} rounds: fastest wall per run, median peak RSS")
 print(f"speed-up 1 -> 2 threads: {j['short1']['wall_s'] / j['short2']['wall_s']:.2f}x (goal >= 1.7x)")
 print(f"real time on 2 threads: {j['short2']['real_time_factor']:.2f}x (goal >= 2x)")
 print(f"peak RSS 5x longer / short: {j['long2']['peak_rss_mb'] / j['short2']['peak_rss_mb']:.3f} (goal <= 1.10)")
