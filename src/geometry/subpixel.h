@@ -189,8 +189,8 @@ SubpixelMatch RefineDisparity(const RectifiedPair& pair, const cv::Point2d& left
 // The highest ZNCC of the left window of radius `radius_px` at `left_rect` against right windows
 // at the whole disparities d in [d_min_px, d_max_px] farther than exclude_px from d_center_px,
 // sheared by `disparity_gradient` and sampled by `interpolation` as in RefineDisparity; -1 where
-// none is inside the image. A
-// repeated pattern (a chessboard, a regular coral) correlates about as well one period away.
+// none is inside the image. A repeated pattern (a chessboard, a regular coral) correlates about
+// as well one period away.
 double BestZnccElsewhere(const RectifiedPair& pair, const cv::Point2d& left_rect, int radius_px,
                          double d_min_px, double d_max_px, double d_center_px, double exclude_px,
                          cv::Vec2d disparity_gradient, SubpixelInterpolation interpolation);
