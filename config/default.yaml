@@ -317,6 +317,30 @@ rectification:
   # the camera saw it, and the match would be dropped. 64 gave the real FLSea pair 30 % more
   # points but made the turbid dive's map drift 5.4 % (docs/pair.md): off by default.
   refine_margin_px: 0
+  # Per-pair correction of the residual vertical misalignment a slightly-off calibration leaves
+  # (true matches a fraction of a pixel off each other's row; 0.6 px halves the refined points):
+  # a robust plane through the matches' row differences, removed by resampling the right image.
+  vertical_alignment:
+    # Fit the misalignment to the matches and resample the right image to remove it.
+    enabled: true
+    # Fewer matches than this within max_offset_px of their row: no correction.
+    min_matches: 30
+    # Matches farther than this from their row (rectified pixels) are left out of the fit.
+    max_offset_px: 3
+    # Correct only when the fitted offset reaches this (pixels) somewhere among the matches...
+    min_correction_px: 0.15
+    # ...and this multiple of the keypoint rows' own scatter about the fit (robust standard
+    # deviation): on hazy pairs with an exact calibration the rows scattered 0.55 px and their
+    # fit wandered up to 0.4 px.
+    min_offset_to_scatter: 1
+    # Matches departing from the fit by more than this many robust standard deviations are
+    # left out of the next fit.
+    outlier_sigmas: 3
+    # Robust refits after the first least-squares fit.
+    refits: 5
+    # A slope along x or y is fitted only when the matches spread at least this far along it
+    # (standard deviation, pixels).
+    min_spread_px: 20
 
 # Triangulation and per-point acceptance.
 triangulate:

@@ -37,6 +37,15 @@ nlohmann::json PairStatsJson(const PairResult& r) {
   j["status"] = EnumToString(r.status);
   j["keypoints"] = {{"left", r.left.keypoints.size()}, {"right", r.right.keypoints.size()}};
   j["snow"] = {{"removed", r.snow_removed}, {"retried", r.snow_retried}};
+  const VerticalAlignment& va = r.vertical_alignment;
+  j["vertical_alignment"] = {{"status", EnumToString(va.status)},
+                             {"candidates", va.candidates},
+                             {"inliers", va.inliers},
+                             {"offset_at_origin_px", va.row_offset.at_origin_px},
+                             {"offset_per_x", va.row_offset.per_x},
+                             {"offset_per_y", va.row_offset.per_y},
+                             {"max_abs_offset_px", va.max_abs_offset_px},
+                             {"residual_px", va.residual_px}};
   nlohmann::json stages = nlohmann::json::array();
   stages.push_back({{"name", "nearest"}, {"remaining", r.matching.counts.nearest}});
   stages.push_back({{"name", "ratio_test"}, {"remaining", r.matching.counts.after_ratio}});

@@ -191,8 +191,10 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib,
     const cv::Mat& left_enhanced = r.left_enhanced;
     std::vector<double> point_depths_m;
     for (const PlyVertex& p : o.points) point_depths_m.push_back(p.z);
-    const DensePoints d =
-        dense->Compute(left_enhanced, r.right_enhanced, item.left, std::move(point_depths_m));
+    const RowOffset row_offset =
+        r.vertical_alignment.applied() ? r.vertical_alignment.row_offset : RowOffset{};
+    const DensePoints d = dense->Compute(left_enhanced, r.right_enhanced, item.left,
+                                         std::move(point_depths_m), row_offset);
     if (config.map.motion_stereo.enabled) {
       // Small copies of the left image for the map's motion stereo against the next pair.
       const cv::Size size = MotionStereoSize(item.left.size(), config.map.motion_stereo);

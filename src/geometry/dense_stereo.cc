@@ -117,8 +117,8 @@ int16_t RowDisparityPercentile(std::vector<int16_t>& valid, double percentile) {
 }
 
 DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_gray,
-                                 const cv::Mat& left_color,
-                                 std::vector<double> point_depths_m) const {
+                                 const cv::Mat& left_color, std::vector<double> point_depths_m,
+                                 const RowOffset& right_row_offset) const {
   if (left_gray.size() != rig_.image_size() || right_gray.size() != rig_.image_size() ||
       left_gray.type() != CV_8UC1 || right_gray.type() != CV_8UC1) {
     throw InputError("dense stereo needs 8-bit grey images of the calibration's size");
@@ -142,7 +142,18 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
   }
   cv::Mat l, r;
   cv::remap(left_gray, l, map_lx_, map_ly_, cv::INTER_LINEAR);
-  cv::remap(right_gray, r, map_rx_, map_ry_, cv::INTER_LINEAR);
+  cv::Mat block_inside_right = block_inside_right_;
+  if (right_row_offset.IsZero()) {
+    cv::remap(right_gray, r, map_rx_, map_ry_, cv::INTER_LINEAR);
+  } else {
+    // The offset is in full-resolution pixels; the right image is still resampled once.
+    cv::Mat map_x, map_y, content;
+    MoveMapRows(map_rx_, map_ry_, right_row_offset, scale_, 0, &map_x, &map_y);
+    cv::remap(right_gray, r, map_x, map_y, cv::INTER_LINEAR);
+    cv::remap(cv::Mat(rig_.image_size(), CV_8UC1, cv::Scalar(255)), content, map_x, map_y,
+              cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+    block_inside_right = BlockInsideContent(content, options_.block_size);
+  }
   cv::Mat disparity16 = PaddedSgbmDisparity16(
       l, r, min_disparity, num_disparities,
       {options_.block_size, options_.uniqueness_ratio, options_.speckle_window_px,
@@ -155,7 +166,7 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
   for (int v = 0; v < disparity16.rows; ++v) {
     int16_t* row = disparity16.ptr<int16_t>(v);
     const uchar* inside_left = block_inside_left_.ptr<uchar>(v);
-    const uchar* inside_right = block_inside_right_.ptr<uchar>(v);
+    const uchar* inside_right = block_inside_right.ptr<uchar>(v);
     valid.clear();
     for (int u = 0; u < disparity16.cols; ++u) {
       if (row[u] <= min_disparity * 16) continue;

@@ -114,10 +114,12 @@ class DenseStereo {
 
   // `left_gray`/`right_gray`: 8-bit grey images to match (enhanced or not) of the rig's size;
   // `left_color`: the original left image for colours (grey or BGR); `point_depths_m`: the
-  // depths of the pair's stereo points, which bound the search (points_depth_margin).
-  // Thread-safe.
+  // depths of the pair's stereo points, which bound the search (points_depth_margin);
+  // `right_row_offset`: the pair's residual vertical misalignment (full-resolution rectified
+  // pixels, VerticalAlignment), removed from the right image before matching. Thread-safe.
   DensePoints Compute(const cv::Mat& left_gray, const cv::Mat& right_gray,
-                      const cv::Mat& left_color, std::vector<double> point_depths_m = {}) const;
+                      const cv::Mat& left_color, std::vector<double> point_depths_m = {},
+                      const RowOffset& right_row_offset = {}) const;
 
   // Points in the left camera frame at original left pixels, from the disparity map of Compute
   // (nearest valid disparity); NaN where there is none.

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
 #include <string>
 
 #include "util/check.h"
@@ -38,12 +39,44 @@ cv::Mat DistortionCoefficients(const std::vector<double>& D) {
   return D.empty() ? cv::Mat() : cv::Mat(D, /*copyData=*/true).reshape(1, 1);
 }
 
+void MoveMapRows(const cv::Mat& map_x, const cv::Mat& map_y, const RowOffset& offset, double scale,
+                 int margin_px, cv::Mat* moved_x, cv::Mat* moved_y) {
+  cv::Mat at_x(map_x.size(), CV_32FC1), at_y(map_x.size(), CV_32FC1);
+  for (int v = 0; v < at_x.rows; ++v) {
+    float* px = at_x.ptr<float>(v);
+    float* py = at_y.ptr<float>(v);
+    for (int u = 0; u < at_x.cols; ++u) {
+      px[u] = static_cast<float>(u);
+      py[u] = static_cast<float>(
+          v + scale * offset.Offset((u - margin_px) / scale, (v - margin_px) / scale));
+    }
+  }
+  constexpr float kOutside = -1e6f;
+  cv::remap(map_x, *moved_x, at_x, at_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+            cv::Scalar(kOutside));
+  cv::remap(map_y, *moved_y, at_x, at_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+            cv::Scalar(kOutside));
+}
+
 Status RectificationOptions::Check() const {
   return FirstError({
       CheckRange("alpha", alpha, -1.0, 1.0),
       CheckAtLeast("undistort_max_iterations", undistort_max_iterations, 1),
       CheckPositive("undistort_tolerance_px", undistort_tolerance_px),
       CheckAtLeast("refine_margin_px", refine_margin_px, 0),
+      vertical_alignment.Check().WithPrefix("vertical_alignment."),
+  });
+}
+
+Status VerticalAlignmentOptions::Check() const {
+  return FirstError({
+      CheckAtLeast("min_matches", min_matches, 3),
+      CheckPositive("max_offset_px", max_offset_px),
+      CheckAtLeast("min_correction_px", min_correction_px, 0.0),
+      CheckPositive("outlier_sigmas", outlier_sigmas),
+      CheckAtLeast("refits", refits, 0),
+      CheckPositive("min_spread_px", min_spread_px),
+      CheckAtLeast("min_offset_to_scatter", min_offset_to_scatter, 0.0),
   });
 }
 

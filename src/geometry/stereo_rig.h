@@ -16,6 +16,66 @@
 
 namespace reefmesh {
 
+// Residual vertical misalignment of a rectified pair: a calibration that is a little off (or a
+// rig that moved since it was calibrated, or refraction at a flat port that the pinhole model
+// misses) leaves true matches a fraction of a pixel off each other's row, and 0.6 px of it halves
+// the points the sub-pixel stage keeps (docs/pair.md). It is fitted to the pair's own matches.
+struct VerticalAlignmentOptions {
+  // Fit the misalignment to the matches and resample the right image to remove it.
+  bool enabled = true;
+  // Fewer matches than this within max_offset_px of their row: no correction.
+  int min_matches = 30;
+  // Matches farther than this from their row (rectified pixels) are left out of the fit.
+  double max_offset_px = 3.0;
+  // Correct only when the fitted offset reaches this (pixels) somewhere among the matches...
+  // (Middlebury's 0.13-0.14 px misalignments gained nothing from the correction, docs/pair.md.)
+  double min_correction_px = 0.15;
+  // ...and this multiple of the keypoint rows' own scatter about the fit (robust standard
+  // deviation): on hazy synthetic pairs with an exact calibration the rows scattered 0.55 px and
+  // their fit wandered up to 0.4 px (docs/pair.md).
+  double min_offset_to_scatter = 1.0;
+  // Matches departing from the fit by more than this many robust standard deviations (1.4826 x
+  // median absolute deviation) are left out of the next fit.
+  double outlier_sigmas = 3.0;
+  // Robust refits after the first least-squares fit.
+  int refits = 5;
+  // A slope along x or y is fitted only when the matches' positions spread at least this far
+  // along it (standard deviation, pixels); else the offset is constant along it.
+  double min_spread_px = 20;
+
+  Status Check() const;
+  template <typename V>
+  void Visit(V& v) {
+    v("enabled", enabled);
+    v("min_matches", min_matches);
+    v("max_offset_px", max_offset_px);
+    v("min_correction_px", min_correction_px);
+    v("min_offset_to_scatter", min_offset_to_scatter);
+    v("outlier_sigmas", outlier_sigmas);
+    v("refits", refits);
+    v("min_spread_px", min_spread_px);
+  }
+};
+
+// Row offset of a rectified right image, in rectified pixels of the frame: the true match of a
+// left point lies at right rectified (x, y_left + Offset(x, y_left)); the corrected right image
+// is right(x, y + Offset(x, y)).
+struct RowOffset {
+  double at_origin_px = 0;  // offset at rectified (0, 0)
+  double per_x = 0;         // change per rectified pixel along x
+  double per_y = 0;         // ... and along y
+  double Offset(double x, double y) const { return at_origin_px + per_x * x + per_y * y; }
+  bool IsZero() const { return at_origin_px == 0 && per_x == 0 && per_y == 0; }
+};
+
+// Rectification maps (CV_32FC1, as cv::initUndistortRectifyMap makes them) sampled at rows moved
+// by `offset`, so that remapping with them gives image(x, y + offset(x, y)) in one resampling.
+// The maps' pixel (u, v) is the rectified frame's pixel ((u - margin_px) / scale,
+// (v - margin_px) / scale) (a padded or downscaled rectification); rows moved past the maps'
+// edge map far outside the image.
+void MoveMapRows(const cv::Mat& map_x, const cv::Mat& map_y, const RowOffset& offset, double scale,
+                 int margin_px, cv::Mat* moved_x, cv::Mat* moved_y);
+
 struct RectificationOptions {
   // cv::stereoRectify free scaling: 0 keeps only valid pixels, 1 keeps every source pixel,
   // -1 is OpenCV's default (no scaling).
@@ -30,6 +90,8 @@ struct RectificationOptions {
   // large disparities) keeps its windows instead of being dropped. 0 by default: 64 gave the
   // real FLSea pair 30 % more points but the turbid dive's map drifted 5.4 % (docs/pair.md).
   int refine_margin_px = 0;
+  // Per-pair correction of the rectification's residual vertical misalignment.
+  VerticalAlignmentOptions vertical_alignment;
 
   Status Check() const;
   template <typename V>
@@ -38,6 +100,7 @@ struct RectificationOptions {
     v("undistort_max_iterations", undistort_max_iterations);
     v("undistort_tolerance_px", undistort_tolerance_px);
     v("refine_margin_px", refine_margin_px);
+    v("vertical_alignment", vertical_alignment);
   }
 };
 

@@ -331,6 +331,16 @@ RectifiedPair PairRectifier::Rectify(const cv::Mat& left_gray, const cv::Mat& ri
   return pair;
 }
 
+void PairRectifier::AlignRight(RectifiedPair* pair, const cv::Mat& right_gray,
+                               const RowOffset& offset) const {
+  CheckRectifyInput(right_gray, "right", size_);
+  cv::Mat map_x, map_y;
+  MoveMapRows(right_x_, right_y_, offset, 1.0, margin_px_, &map_x, &map_y);
+  pair->right = Remap(right_gray, map_x, map_y);
+  pair->right_invalid_sum = InvalidSum(ValidMask(map_x, map_y, size_));
+  if (!pair->right_spline.empty()) pair->right_spline = BSplineCoefficients(pair->right);
+}
+
 void RectifiedPair::ComputeSplineCoefficients() {
   if (left.type() != CV_32FC1 || right.type() != CV_32FC1) {
     throw InputError("RectifiedPair::ComputeSplineCoefficients: the images must be CV_32FC1");

@@ -158,6 +158,11 @@ class PairRectifier {
   // cubic_bspline (they cost two prefilter passes). Thread-safe.
   RectifiedPair Rectify(const cv::Mat& left_gray, const cv::Mat& right_gray,
                         bool spline_coefficients = true) const;
+  // Rectifies `right_gray` into pair->right again with its rows moved by `offset`
+  // (pair->right(x, y) = right rectified (x, y + offset(x, y)): the right image then shares the
+  // left image's rows), in one resampling from the original; updates the right validity sums and,
+  // when the pair has them, the right spline coefficients. Thread-safe.
+  void AlignRight(RectifiedPair* pair, const cv::Mat& right_gray, const RowOffset& offset) const;
 
  private:
   cv::Size size_;  // of the input images

@@ -1,6 +1,7 @@
 #include "reconstruct/pair_reconstruction.h"
 
 #include <chrono>
+#include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <optional>
 #include <utility>
@@ -196,12 +197,15 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
 
   StageTimer t_filter;
   std::vector<cv::Point2d> left_px, right_px;
+  std::vector<double> match_scale_px;  // of both keypoints, for the vertical alignment's weights
   for (size_t i = 0; i < r.matching.matches.size(); ++i) {
     if (!r.outlier_rule.keep[i]) continue;
     const cv::DMatch& m = r.matching.matches[i];
     r.filtered_match.push_back(static_cast<int>(i));
     left_px.emplace_back(r.left.keypoints[m.queryIdx].pt);
     right_px.emplace_back(r.right.keypoints[m.trainIdx].pt);
+    match_scale_px.push_back(
+        std::hypot(r.left.keypoints[m.queryIdx].size, r.right.keypoints[m.trainIdx].size));
   }
   if (calibration == nullptr) {
     r.filters = FilterMatchesUncalibrated(left_px, right_px, options.filters);
@@ -212,10 +216,27 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
   // Spline coefficients only for a pair the sub-pixel stage samples with cubic_bspline.
   const bool splines =
       options.filters.subpixel.interpolation == SubpixelInterpolation::kCubicBSpline;
+  std::optional<PairRectifier> own_rectifier;
+  if (options.filters.subpixel.enabled && rectifier == nullptr) {
+    rectifier = &own_rectifier.emplace(*rig);
+  }
   RectifiedPair rectified;
   if (options.filters.subpixel.enabled) {
-    rectified = rectifier ? rectifier->Rectify(left_gray, right_gray, splines)
-                          : RectifyPair(*rig, left_gray, right_gray, splines);
+    rectified = rectifier->Rectify(left_gray, right_gray, splines);
+  }
+  const VerticalAlignmentOptions& alignment = options.rectification.vertical_alignment;
+  if (alignment.enabled) {
+    const std::vector<cv::Point2d> right_rect = rig->RightToRectified(right_px);
+    const std::vector<cv::Point2d> left_rect = rig->LeftToRectified(left_px);
+    r.vertical_alignment =
+        EstimateVerticalAlignment(left_rect, right_rect, match_scale_px, alignment);
+    if (r.vertical_alignment.applied()) {
+      // From here on the right points are where the corrected right image has them, so the
+      // filters, the refinement and the triangulation all see rows that agree.
+      const RowOffset& offset = r.vertical_alignment.row_offset;
+      right_px = rig->RectifiedToRight(AlignRightRectified(offset, right_rect));
+      if (options.filters.subpixel.enabled) rectifier->AlignRight(&rectified, right_gray, offset);
+    }
   }
   r.filters = FilterMatches(*rig, left_px, right_px, options.filters,
                             options.filters.subpixel.enabled ? &rectified : nullptr);
@@ -240,8 +261,10 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
     if (need_enhanced) {
       // Only its left image is used (for corners) unless the matching runs on it too.
       const bool enhanced_splines = splines && options.propagation.match_on_enhanced;
-      enhanced = rectifier ? rectifier->Rectify(left_enhanced, right_enhanced, enhanced_splines)
-                           : RectifyPair(*rig, left_enhanced, right_enhanced, enhanced_splines);
+      enhanced = rectifier->Rectify(left_enhanced, right_enhanced, enhanced_splines);
+      if (r.vertical_alignment.applied() && options.propagation.match_on_enhanced) {
+        rectifier->AlignRight(&enhanced, right_enhanced, r.vertical_alignment.row_offset);
+      }
     }
     const RectifiedPair& match_on =
         need_enhanced && options.propagation.match_on_enhanced ? enhanced : rectified;

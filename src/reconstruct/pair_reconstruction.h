@@ -18,6 +18,7 @@
 #include "geometry/propagation.h"
 #include "geometry/stereo_rig.h"
 #include "geometry/triangulation.h"
+#include "geometry/vertical_alignment.h"
 #include "io/calibration.h"
 #include "mesh/delaunay_surface.h"
 #include "util/enum.h"
@@ -87,7 +88,10 @@ struct PairResult {
   MatchResult matching;             // after ratio test / cross check
   OutlierRuleResult outlier_rule;   // the paper's rule over matching.matches
   std::vector<int> filtered_match;  // index into matching.matches of each filter input
-  GeometricFilterResult filters;    // over the rule's survivors
+  // The rectification's residual vertical misalignment, fitted to the rule's survivors and
+  // removed before the filters (calibrated pairs).
+  VerticalAlignment vertical_alignment;
+  GeometricFilterResult filters;  // over the rule's survivors
   // Index into matching.matches of each triangulated point; -1 for a propagated one.
   std::vector<int> triangulated_match;
   PropagationResult propagation;      // corner matches added after the filters

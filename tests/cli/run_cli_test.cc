@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -345,6 +347,45 @@ TEST_F(RunCliTest, SynthDiveAudioGivesTheRenderedOffsetExactly) {
     EXPECT_EQ(sync["offset_frames"], offset) << sync;
     EXPECT_GE(sync["confidence"].get<double>(), 0.3) << sync;
   }
+}
+
+// A calibration a little off: the right camera turned about its x axis by a pixel's worth
+// since it was calibrated, so the rectified rows of every pair are about a pixel apart. Each
+// pair fits that misalignment to its own matches and removes it (docs/pair.md, session 16); with
+// the correction off the run keeps far fewer points.
+TEST_F(RunCliTest, ACalibrationALittleOffIsCorrectedPairByPair) {
+  const fs::path& dive = SynthDive();
+  StereoCalibration calib = ReadStereoCalibration((dive / "calib.yaml").string());
+  const double a = 1.0 / calib.K2(1, 1);  // one pixel at the focal length
+  const cv::Matx33d turn(1, 0, 0, 0, std::cos(a), -std::sin(a), 0, std::sin(a), std::cos(a));
+  calib.R = turn * calib.R;
+  const fs::path off_calib = Out("calib_off.yaml");
+  WriteStereoCalibration(off_calib.string(), calib);
+  const auto run = [&](const std::string& name, const std::string& extra) {
+    const fs::path out = Out(name);
+    const testing::CommandResult r = RunReefmesh(
+        "run --left " + (dive / "left.mp4").string() + " --right " + (dive / "right.mp4").string() +
+        " --calib " + off_calib.string() + " --out " + out.string() + " --threads 2" + extra);
+    EXPECT_EQ(r.code, 0) << r.output;
+    return out;
+  };
+  const fs::path corrected = run("calib_off", "");
+  const fs::path uncorrected =
+      run("calib_off_uncorrected", " --set rectification.vertical_alignment.enabled=false");
+  const int reference = ReadJson(Out("synth_ref") / "run.json")["counts"]["points"];
+  const int with = ReadJson(corrected / "run.json")["counts"]["points"];
+  const int without = ReadJson(uncorrected / "run.json")["counts"]["points"];
+  std::printf("[ align    ] points: exact calibration %d, a pixel off %d corrected, %d not\n",
+              reference, with, without);
+  EXPECT_GE(with, 0.9 * reference);
+  EXPECT_LT(without, 0.85 * reference);
+  int pairs = 0;
+  for (const auto& e : fs::directory_iterator(corrected / "pairs")) {
+    const nlohmann::json stats = ReadJson(e.path() / "stats.json");
+    EXPECT_EQ(stats["vertical_alignment"]["status"], "applied") << e.path();
+    ++pairs;
+  }
+  EXPECT_GE(pairs, 3);
 }
 
 // Column `column` of a CSV file's rows (after the header), as integers.

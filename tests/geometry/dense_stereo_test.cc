@@ -95,6 +95,27 @@ TEST_F(DenseStereoTest, FrontoParallelPlaneComesBackAtItsDepth) {
             << ", p90 " << p90 << "\n";
 }
 
+// A right image 2 px below the left rows (a calibration a little off): SGBM matches along rows
+// and loses the fine texture; given the pair's row offset, it matches as on the aligned pair.
+TEST_F(DenseStereoTest, TheRowOffsetPutsAMisalignedRightImageBackOnTheRows) {
+  const cv::Matx23d down(1, 0, 0, 0, 1, 2.0);
+  cv::Mat moved;
+  cv::warpAffine(right_, moved, down, right_.size(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
+  const DenseStereo dense(rig_, {});
+  const auto within_1_percent = [](const DensePoints& d) {
+    size_t n = 0;
+    for (const cv::Vec3f& p : d.points_in_left) n += std::abs(p[2] - kDepthM) <= 0.01 * kDepthM;
+    return n;
+  };
+  const size_t aligned = within_1_percent(dense.Compute(left_, right_, left_));
+  const size_t uncorrected = within_1_percent(dense.Compute(left_, moved, left_));
+  const size_t corrected = within_1_percent(dense.Compute(left_, moved, left_, {}, {2.0, 0, 0}));
+  std::cout << "dense points within 1 %: aligned " << aligned << ", moved 2 px " << uncorrected
+            << ", corrected " << corrected << "\n";
+  EXPECT_GT(corrected, 0.95 * aligned);
+  EXPECT_LT(uncorrected, 0.5 * aligned);
+}
+
 // The left columns whose true partner lies left of the right image: SGBM finds some other,
 // farther partner there, so the strip must give no points (nor any far outliers).
 TEST_F(DenseStereoTest, TheStripTheRightCameraCannotSeeGivesNoPoints) {

@@ -305,5 +305,45 @@ TEST(SubpixelTest, PairRectifierReusesOneRigsMapsForEveryPair) {
   EXPECT_THROW(rectifier.Rectify(cv::Mat(10, 10, CV_8U), cv::Mat(10, 10, CV_8U)), InputError);
 }
 
+TEST(SubpixelTest, AlignRightPutsAMisalignedRightImageOnTheLeftRows) {
+  // An exactly rectified rig whose right image is off by 0.6 px plus 0.4 px across its width
+  // (what a calibration a little off leaves): AlignRight must bring it back onto the rows.
+  StereoCalibration c;
+  c.image_width = 200;
+  c.image_height = 120;
+  c.K1 = c.K2 = cv::Matx33d(300, 0, 99.5, 0, 300, 59.5, 0, 0, 1);
+  c.T = {-0.1, 0, 0};
+  const StereoRig rig(c);
+  const PairRectifier rectifier(rig);
+  const RowOffset offset{0.6, 0.4 / 200, 0};
+  const double d = 7.25;
+  cv::Mat left8(120, 200, CV_8U), right8(120, 200, CV_8U), truth(120, 200, CV_32F);
+  for (int y = 0; y < 120; ++y) {
+    for (int x = 0; x < 200; ++x) {
+      left8.at<uchar>(y, x) = cv::saturate_cast<uchar>(SinusoidTexture(x, y));
+      // right(x, y + offset(x)) shows what the left image has at (x + d, y).
+      right8.at<uchar>(y, x) =
+          cv::saturate_cast<uchar>(SinusoidTexture(x + d, y - offset.Offset(x, 0)));
+      truth.at<float>(y, x) = static_cast<float>(SinusoidTexture(x + d, y));
+    }
+  }
+  RectifiedPair pair = rectifier.Rectify(left8, right8);
+  const cv::Rect inner(10, 10, 180, 100);
+  const double before = cv::mean(cv::abs(pair.right(inner) - truth(inner)))[0];
+  const cv::Mat left_before = pair.left.clone();
+  rectifier.AlignRight(&pair, right8, offset);
+  const double after = cv::mean(cv::abs(pair.right(inner) - truth(inner)))[0];
+  EXPECT_GT(before, 5.0);
+  EXPECT_LT(after, 1.0);
+  EXPECT_EQ(cv::norm(pair.left, left_before, cv::NORM_INF), 0.0);  // the left image stays
+  // The spline coefficients follow the aligned image.
+  RectifiedPair copy = pair;
+  copy.ComputeSplineCoefficients();
+  EXPECT_EQ(cv::norm(copy.right_spline, pair.right_spline, cv::NORM_INF), 0.0);
+  // The bottom rows now sample below the right image: a window there is out of the image.
+  EXPECT_EQ(RefineDisparity(pair, {100.0, 117.0}, d, {}).status, SubpixelStatus::kOutOfImage);
+  EXPECT_EQ(RefineDisparity(pair, {100.0, 60.0}, d, {}).status, SubpixelStatus::kRefined);
+}
+
 }  // namespace
 }  // namespace reefmesh

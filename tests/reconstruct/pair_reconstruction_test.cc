@@ -104,6 +104,41 @@ TEST_P(MiddleburyPairTest, DefaultPipelineMatchesGroundTruthDepth) {
   }
 }
 
+// A calibration a little off leaves the rectified rows misaligned: Cones with its right image
+// moved down by 0.6 px. The sub-pixel stage works along rows, so without the vertical alignment
+// it loses about half the points (docs/pair.md, session 16); with it the pair keeps nearly all of
+// them at the goal's accuracy.
+TEST(PairReconstructionTest, VerticalAlignmentRecoversAMisalignedPair) {
+  StereoPair cones;
+  for (const StereoPair& p : testing::MiddleburyPairs()) {
+    if (p.name == "cones") cones = p;
+  }
+  ASSERT_FALSE(cones.name.empty());
+  const cv::Mat left = cv::imread(cones.left, cv::IMREAD_COLOR);
+  const cv::Mat right = cv::imread(cones.right, cv::IMREAD_COLOR);
+  ASSERT_FALSE(left.empty() || right.empty());
+  cv::Mat moved;
+  const cv::Matx23d down(1, 0, 0, 0, 1, 0.6);
+  cv::warpAffine(right, moved, down, right.size(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
+  const StereoCalibration calib = RectifiedRig(left.size());
+  const cv::Mat gt = testing::LoadDisparity(cones);
+
+  PairOptions off;
+  off.rectification.vertical_alignment.enabled = false;
+  const DepthScore aligned = ScoreDepth(ReconstructPair(left, right, &calib, off), gt, false);
+  const PairResult r = ReconstructPair(left, moved, &calib, PairOptions{});
+  const DepthScore corrected = ScoreDepth(r, gt, false);
+  const DepthScore uncorrected = ScoreDepth(ReconstructPair(left, moved, &calib, off), gt, false);
+  std::printf("[ align    ] cones points: aligned %d, moved 0.6 px %d corrected, %d not\n",
+              aligned.points, corrected.points, uncorrected.points);
+  ASSERT_EQ(r.vertical_alignment.status, VerticalAlignmentStatus::kApplied);
+  EXPECT_NEAR(r.vertical_alignment.row_offset.Offset(left.cols / 2.0, left.rows / 2.0), 0.6, 0.1);
+  EXPECT_GE(corrected.points, 0.9 * aligned.points);
+  EXPECT_LT(uncorrected.points, 0.75 * aligned.points);
+  EXPECT_GE(corrected.within_5pct, 0.98 * corrected.compared);
+  EXPECT_LE(corrected.median_error, 0.005);
+}
+
 INSTANTIATE_TEST_SUITE_P(Classic, MiddleburyPairTest,
                          ::testing::ValuesIn(testing::MiddleburyPairs()),
                          [](const auto& info) { return info.param.name; });
@@ -317,7 +352,10 @@ TEST(PairDefaultsStudy, DefaultsGiveTheMostCorrectPoints) {
   };
   // Reported, not candidates: without the paper's rule the pipeline is no longer the paper's
   // method (issue 3 asks which of its two readings the default takes, not whether to drop it).
-  const std::set<std::string> not_candidates = {"outlier_rule=off"};
+  // Without the cross check these scenes give about 2 % more correct points (and the hazy pairs
+  // 3.7 %) since the vertical alignment, but `reefmesh run`'s map of the six map dives gets 4 %
+  // worse (median vertex error 4.96 -> 5.15 mm, docs/pair.md session 16): the map decides.
+  const std::set<std::string> not_candidates = {"outlier_rule=off", "cross_check=off"};
   constexpr double kGoalMargin = 0.0025;
   constexpr double kMedianGoal = 0.005;
   std::set<std::string> default_meets_median;  // scenes
