@@ -330,9 +330,9 @@ rectification:
     # Correct only when the fitted offset reaches this (pixels) somewhere among the matches...
     min_correction_px: 0.15
     # ...and this multiple of the keypoint rows' own scatter about the fit (robust standard
-    # deviation): on hazy pairs with an exact calibration the rows scattered 0.55 px and their
-    # fit wandered up to 0.4 px.
-    min_offset_to_scatter: 1
+    # deviation): on hazy and turbid pairs with an exact calibration the rows scattered 0.55-0.9
+    # px and their fit wandered up to 1 px.
+    min_offset_to_scatter: 1.5
     # Matches departing from the fit by more than this many robust standard deviations are
     # left out of the next fit.
     outlier_sigmas: 3

@@ -31,9 +31,9 @@ struct VerticalAlignmentOptions {
   // (Middlebury's 0.13-0.14 px misalignments gained nothing from the correction, docs/pair.md.)
   double min_correction_px = 0.15;
   // ...and this multiple of the keypoint rows' own scatter about the fit (robust standard
-  // deviation): on hazy synthetic pairs with an exact calibration the rows scattered 0.55 px and
-  // their fit wandered up to 0.4 px (docs/pair.md).
-  double min_offset_to_scatter = 1.0;
+  // deviation): on hazy and turbid synthetic pairs with an exact calibration the rows scattered
+  // 0.55-0.9 px and their fit wandered up to 1 px (docs/pair.md).
+  double min_offset_to_scatter = 1.5;
   // Matches departing from the fit by more than this many robust standard deviations (1.4826 x
   // median absolute deviation) are left out of the next fit.
   double outlier_sigmas = 3.0;
