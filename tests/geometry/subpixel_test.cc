@@ -36,6 +36,17 @@ RectifiedPair ShiftedPair(double disparity_px, cv::Size size = {200, 120},
   return p;
 }
 
+// A 200x120 rig whose rectification is the identity: same intrinsics, no distortion, the right
+// camera 10 cm to the right.
+StereoCalibration IdealCalibration() {
+  StereoCalibration c;
+  c.image_width = 200;
+  c.image_height = 120;
+  c.K1 = c.K2 = cv::Matx33d(300, 0, 99.5, 0, 300, 59.5, 0, 0, 1);
+  c.T = {-0.1, 0, 0};
+  return c;
+}
+
 TEST(SubpixelTest, RecoversSubpixelDisparityFromAWrongStart) {
   const double d_true = 17.37;
   const RectifiedPair pair = ShiftedPair(d_true);
@@ -215,11 +226,7 @@ TEST(SubpixelTest, SmallWindowJudgesOnlyWhereItCorrelates) {
 }
 
 TEST(SubpixelTest, RectifyPairOfAnIdealRigIsTheIdentity) {
-  StereoCalibration c;
-  c.image_width = 200;
-  c.image_height = 120;
-  c.K1 = c.K2 = cv::Matx33d(300, 0, 99.5, 0, 300, 59.5, 0, 0, 1);
-  c.T = {-0.1, 0, 0};
+  const StereoCalibration c = IdealCalibration();
   RectificationOptions margin;
   margin.refine_margin_px = 8;
   const StereoRig rig(c, margin);
@@ -245,12 +252,8 @@ TEST(SubpixelTest, MarginKeepsMatchesWhoseRightPointLeavesTheFrame) {
   // A rig whose right camera is rotated: rectification moves part of the right image beyond the
   // frame's left edge. A match there keeps its windows in the margin and is refined; a window on
   // pixels no camera saw is still out of the image.
-  StereoCalibration c;
-  c.image_width = 200;
-  c.image_height = 120;
-  c.K1 = c.K2 = cv::Matx33d(300, 0, 99.5, 0, 300, 59.5, 0, 0, 1);
+  StereoCalibration c = IdealCalibration();
   cv::Rodrigues(cv::Vec3d(0, 0.06, 0), c.R);  // about 18 px of horizontal shift
-  c.T = {-0.1, 0, 0};
   const RectifiedPair src = ShiftedPair(0.0);
   cv::Mat left8, right8;
   src.left.convertTo(left8, CV_8U);
@@ -308,11 +311,7 @@ TEST(SubpixelTest, PairRectifierReusesOneRigsMapsForEveryPair) {
 TEST(SubpixelTest, AlignRightPutsAMisalignedRightImageOnTheLeftRows) {
   // An exactly rectified rig whose right image is off by 0.6 px plus 0.4 px across its width
   // (what a calibration a little off leaves): AlignRight must bring it back onto the rows.
-  StereoCalibration c;
-  c.image_width = 200;
-  c.image_height = 120;
-  c.K1 = c.K2 = cv::Matx33d(300, 0, 99.5, 0, 300, 59.5, 0, 0, 1);
-  c.T = {-0.1, 0, 0};
+  const StereoCalibration c = IdealCalibration();
   const StereoRig rig(c);
   const PairRectifier rectifier(rig);
   const RowOffset offset{0.6, 0.4 / 200, 0};
