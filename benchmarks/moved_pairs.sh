@@ -3,7 +3,8 @@
 # (what a calibration a little off leaves in the rectified rows), through `reefmesh study`
 # (not a test; docs/pair.md, session 16). Extra arguments are passed on, e.g.
 #   benchmarks/moved_pairs.sh build/bin/reefmesh /tmp/moved --set rectification.vertical_alignment.enabled=false
-# Needs python3 with OpenCV (Debian python3-opencv) to move the images (env PYTHON: which one).
+# env SHIFTS: the moves in pixels (default "0 0.3 0.6 1.0"). Needs python3 with OpenCV (Debian
+# python3-opencv) to move the images (env PYTHON: which one).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=$(realpath "${1:-build/bin/reefmesh}")
@@ -11,15 +12,16 @@ WORK=${2:-/tmp/reefmesh_moved_pairs}
 shift $(($# < 2 ? $# : 2))
 mkdir -p "$WORK"
 DATA=$(realpath tests/data)
-"${PYTHON:-python3}" - "$DATA" "$WORK" <<'PY'
+"${PYTHON:-python3}" - "$DATA" "$WORK" ${SHIFTS:-0 0.3 0.6 1.0} <<'PY'
 import cv2, numpy as np, sys
 data, work = sys.argv[1:3]
+moves = [float(v) for v in sys.argv[3:]]
 rows = ["name,left,right,calib,gt,gt_kind,gt_scale"]
 for name, l, r, gt, scale in [("venus", "im2.ppm", "im6.ppm", "disp2.pgm", 8),
                               ("teddy", "imL.png", "imR.png", "disp2.png", 4),
                               ("cones", "imL.png", "imR.png", "disp2.png", 4)]:
     right = cv2.imread(f"{data}/middlebury/{name}/{r}")
-    for shift in (0.0, 0.3, 0.6, 1.0):
+    for shift in moves:
         moved = cv2.warpAffine(right, np.float32([[1, 0, 0], [0, 1, shift]]),
                                (right.shape[1], right.shape[0]), flags=cv2.INTER_CUBIC,
                                borderMode=cv2.BORDER_REFLECT)

@@ -148,8 +148,9 @@ match:
   # rectified epipolar line and inside the disparity range (filters.*_disparity_px); the ratio
   # test and mutual check then run among those candidates (brute force; matcher is not used).
   epipolar_guided: true
-  # Half height of that band around the epipolar line, rectified pixels (> 0).
-  guided_band_px: 2
+  # Half height of that band around the epipolar line, rectified pixels (> 0). 3 rather than 2
+  # lets the vertical alignment correct a calibration up to 3 px off (docs/pair.md).
+  guided_band_px: 3
 
 # The paper's rule: drop matches whose distance exceeds the mean.
 outlier_rule:
@@ -326,7 +327,7 @@ rectification:
     # Fewer matches than this within max_offset_px of their row: no correction.
     min_matches: 30
     # Matches farther than this from their row (rectified pixels) are left out of the fit.
-    max_offset_px: 3
+    max_offset_px: 4
     # Correct only when the fitted offset reaches this (pixels) somewhere among the matches...
     min_correction_px: 0.15
     # ...and this multiple of the keypoint rows' own scatter about the fit (robust standard
@@ -437,7 +438,7 @@ sync:
       # test and mutual check then run among those candidates (brute force; matcher is not used).
       epipolar_guided: true
       # Half height of that band around the epipolar line, rectified pixels (> 0).
-      guided_band_px: 2
+      guided_band_px: 3
 
 # Stereo pair selection by sharpness and overlap.
 select:

@@ -48,8 +48,9 @@ struct MatchOptions {
   // rectified epipolar line and inside the disparity range (filters.*_disparity_px); the ratio
   // test and mutual check then run among those candidates (brute force; matcher is not used).
   bool epipolar_guided = true;
-  // Half height of that band around the epipolar line, rectified pixels (> 0).
-  double guided_band_px = 2.0;
+  // Half height of that band around the epipolar line, rectified pixels (> 0). 3 rather than 2
+  // lets the vertical alignment correct a calibration up to 3 px off (docs/pair.md, session 16).
+  double guided_band_px = 3.0;
 
   Status Check() const;
   template <typename V>

@@ -26,7 +26,7 @@ struct VerticalAlignmentOptions {
   // Fewer matches than this within max_offset_px of their row: no correction.
   int min_matches = 30;
   // Matches farther than this from their row (rectified pixels) are left out of the fit.
-  double max_offset_px = 3.0;
+  double max_offset_px = 4.0;
   // Correct only when the fitted offset reaches this (pixels) somewhere among the matches...
   // (Middlebury's 0.13-0.14 px misalignments gained nothing from the correction, docs/pair.md.)
   double min_correction_px = 0.15;
