@@ -54,6 +54,16 @@ cv::Mat BlockInsideContent(const cv::Mat& content, int block_size) {
   return inside;
 }
 
+// Pixels of a rectification (maps into a `source`-sized image) whose whole matching block sees
+// image content: a block there must not overlap the black border.
+cv::Mat BlockInsideMappedContent(cv::Size source, const cv::Mat& map_x, const cv::Mat& map_y,
+                                 int block_size) {
+  cv::Mat content;
+  cv::remap(cv::Mat(source, CV_8UC1, cv::Scalar(255)), content, map_x, map_y, cv::INTER_NEAREST,
+            cv::BORDER_CONSTANT, cv::Scalar(0));
+  return BlockInsideContent(content, block_size);
+}
+
 DenseStereo::DenseStereo(const StereoRig& rig, const DenseStereoOptions& options)
     : options_(options), rig_(rig) {
   options_.Check().WithPrefix("dense.").ThrowIfInvalid();
@@ -84,15 +94,10 @@ DenseStereo::DenseStereo(const StereoRig& rig, const DenseStereoOptions& options
   // Disparity d = f B / Z; SGBM searches [min_disparity, min_disparity + num_disparities).
   const double d_min = focal_px_ * baseline_m_ / options_.max_depth_m;
   const double d_max = focal_px_ * baseline_m_ / options_.min_depth_m;
-  // Pixels that see image content after rectification; a block there must not overlap the rest.
-  const auto block_inside = [&](const cv::Mat& map_x, const cv::Mat& map_y) {
-    cv::Mat content;
-    cv::remap(cv::Mat(rig.image_size(), CV_8UC1, cv::Scalar(255)), content, map_x, map_y,
-              cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
-    return BlockInsideContent(content, options_.block_size);
-  };
-  block_inside_left_ = block_inside(map_lx_, map_ly_);
-  block_inside_right_ = block_inside(map_rx_, map_ry_);
+  block_inside_left_ =
+      BlockInsideMappedContent(rig.image_size(), map_lx_, map_ly_, options_.block_size);
+  block_inside_right_ =
+      BlockInsideMappedContent(rig.image_size(), map_rx_, map_ry_, options_.block_size);
   min_disparity_ = static_cast<int>(std::floor(d_min));
   num_disparities_ =
       std::max(16, static_cast<int>(std::ceil((d_max - min_disparity_) / 16.0)) * 16);
@@ -147,12 +152,11 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
     cv::remap(right_gray, r, map_rx_, map_ry_, cv::INTER_LINEAR);
   } else {
     // The offset is in full-resolution pixels; the right image is still resampled once.
-    cv::Mat map_x, map_y, content;
+    cv::Mat map_x, map_y;
     MoveMapRows(map_rx_, map_ry_, right_row_offset, scale_, 0, &map_x, &map_y);
     cv::remap(right_gray, r, map_x, map_y, cv::INTER_LINEAR);
-    cv::remap(cv::Mat(rig_.image_size(), CV_8UC1, cv::Scalar(255)), content, map_x, map_y,
-              cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
-    block_inside_right = BlockInsideContent(content, options_.block_size);
+    block_inside_right =
+        BlockInsideMappedContent(rig_.image_size(), map_x, map_y, options_.block_size);
   }
   cv::Mat disparity16 = PaddedSgbmDisparity16(
       l, r, min_disparity, num_disparities,

@@ -88,18 +88,12 @@ VerticalAlignment EstimateVerticalAlignment(const std::vector<cv::Point2d>& left
 
   std::vector<char> keep(samples.size(), 1);
   RowOffset fit = FitPlane(samples, keep, fit_x, fit_y, cx, cy);
-  double sigma = 0;
-  for (int round = 0; round <= options.refits; ++round) {
+  for (int round = 0; round < options.refits; ++round) {
     // Residuals in units of each match's own scale, so that one bound judges all of them.
-    std::vector<double> abs_residual, abs_normalized;
-    abs_residual.reserve(samples.size());
+    std::vector<double> abs_normalized;
     abs_normalized.reserve(samples.size());
-    for (const Sample& s : samples) {
-      abs_residual.push_back(std::abs(s.dy - fit.Offset(s.x, s.y)));
-      abs_normalized.push_back(abs_residual.back() * std::sqrt(s.weight));
-    }
-    sigma = 1.4826 * Median(abs_residual);
-    if (round == options.refits) break;
+    for (const Sample& s : samples)
+      abs_normalized.push_back(std::abs(s.dy - fit.Offset(s.x, s.y)) * std::sqrt(s.weight));
     // A noiseless set (synthetic matches) has sigma 0: keep what the fit explains exactly.
     const double bound = options.outlier_sigmas * std::max(1.4826 * Median(abs_normalized), 1e-9);
     int kept = 0;
@@ -110,8 +104,11 @@ VerticalAlignment EstimateVerticalAlignment(const std::vector<cv::Point2d>& left
     if (kept < 3) break;
     fit = FitPlane(samples, keep, fit_x, fit_y, cx, cy);
   }
+  std::vector<double> abs_residual;
+  abs_residual.reserve(samples.size());
+  for (const Sample& s : samples) abs_residual.push_back(std::abs(s.dy - fit.Offset(s.x, s.y)));
   out.row_offset = fit;
-  out.residual_px = sigma;
+  out.residual_px = 1.4826 * Median(abs_residual);
   for (size_t i = 0; i < samples.size(); ++i) {
     if (!keep[i]) continue;
     ++out.inliers;
