@@ -552,6 +552,18 @@ dense:
   # raised completeness 0.909 -> 0.913 but the median error 4.68 -> 5.00 mm (docs/map.md).
   points_depth_margin: -1
   points_bound_min_points: 20
+  # A dense disparity farther than this many pixels (matching resolution) from the median
+  # disparity of the pair's points_support_count stereo points nearest to it is dropped: in
+  # turbid water SGBM locks onto noise and snow over whole patches that the speckle filter keeps
+  # (1.5-6 % of a turbid pair's samples off by over 15 cm); <= 0 turns the check off.
+  max_points_disagreement_px: 2.5
+  # The same for pairs reconstructed with marine snow suppressed, whose SGBM is noisier.
+  snow_max_points_disagreement_px: 1.5
+  # Stereo points whose median disparity a dense pixel is checked against; a pair with fewer
+  # points is not checked.
+  points_support_count: 5
+  # The nearest points are found once per cell of this side, pixels at the matching resolution.
+  points_support_cell_px: 8
 
 # The growing map: registration, bundle adjustment, fusion.
 map:

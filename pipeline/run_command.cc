@@ -189,12 +189,14 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib,
     const auto start = std::chrono::steady_clock::now();
     // Dense and motion stereo match the images the pair's points came from (snow or not).
     const cv::Mat& left_enhanced = r.left_enhanced;
-    std::vector<double> point_depths_m;
-    for (const PlyVertex& p : o.points) point_depths_m.push_back(p.z);
+    std::vector<cv::Vec3d> points_in_left;
+    for (const TriangulatedPoint& p : r.triangulation.points) {
+      if (p.status == PointStatus::kValid) points_in_left.push_back(p.point_in_left);
+    }
     const RowOffset row_offset =
         r.vertical_alignment.applied() ? r.vertical_alignment.row_offset : RowOffset{};
-    const DensePoints d = dense->Compute(left_enhanced, r.right_enhanced, item.left,
-                                         std::move(point_depths_m), row_offset);
+    const DensePoints d =
+        dense->Compute(left_enhanced, r.right_enhanced, item.left, points_in_left, row_offset);
     if (config.map.motion_stereo.enabled) {
       // Small copies of the left image for the map's motion stereo against the next pair.
       const cv::Size size = MotionStereoSize(item.left.size(), config.map.motion_stereo);
@@ -202,6 +204,7 @@ PairOutcome Reconstruct(StereoPairItem item, const StereoCalibration& calib,
       cv::resize(item.left, o.observation.motion_color, size, 0, 0, cv::INTER_AREA);
     }
     o.observation.dense_in_left = d.points_in_left;
+    o.row["dense_unsupported_px"] = d.unsupported_px;
     o.observation.dense_colors = d.colors;
     // Depth for every keypoint, so that registration can use all of them, not only the few that
     // survive stereo matching; the stereo points keep their own triangulation.
@@ -347,6 +350,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
     DenseStereoOptions snow = config.dense;
     snow.block_size = config.dense.snow_block_size;
     snow.uniqueness_ratio = config.dense.snow_uniqueness_ratio;
+    snow.max_points_disagreement_px = config.dense.snow_max_points_disagreement_px;
     dense.snow = std::make_unique<DenseStereo>(rig, snow);
   }
   MapBuilder map(rig, config.map);

@@ -27,7 +27,9 @@ Status DenseStereoOptions::Check() const {
        CheckAtLeast("speckle_range_px", speckle_range_px, 0),
        CheckAtLeast("max_lr_difference_px", max_lr_difference_px, -1),
        CheckAtLeast("sample_stride_px", sample_stride_px, 1),
-       CheckAtLeast("points_bound_min_points", points_bound_min_points, 1)});
+       CheckAtLeast("points_bound_min_points", points_bound_min_points, 1),
+       CheckAtLeast("points_support_count", points_support_count, 1),
+       CheckAtLeast("points_support_cell_px", points_support_cell_px, 1)});
 }
 
 cv::Mat PaddedSgbmDisparity16(const cv::Mat& left, const cv::Mat& right, int min_disparity,
@@ -44,6 +46,63 @@ cv::Mat PaddedSgbmDisparity16(const cv::Mat& left, const cv::Mat& right, int min
   cv::copyMakeBorder(right, r, 0, 0, pad, 0, cv::BORDER_REPLICATE);
   sgbm->compute(l, r, padded16);
   return padded16(cv::Rect(pad, 0, left.cols, left.rows)).clone();
+}
+
+cv::Mat NearestPointsMedianGrid(const std::vector<cv::Point2f>& px,
+                                const std::vector<float>& values, cv::Size size, int cell_px,
+                                int count) {
+  if (static_cast<int>(px.size()) < count || px.size() != values.size()) return {};
+  const int cols = (size.width + cell_px - 1) / cell_px,
+            rows = (size.height + cell_px - 1) / cell_px;
+  // Points bucketed by cell (those off the grid into its border cells, which only makes them
+  // look nearer than they are): each cell's search grows ring by ring, and stops once no point
+  // outside the rings searched can be nearer than the count-th nearest found.
+  std::vector<std::vector<int>> buckets(static_cast<size_t>(rows) * static_cast<size_t>(cols));
+  for (size_t i = 0; i < px.size(); ++i) {
+    const int c = std::clamp(static_cast<int>(std::floor(px[i].x / cell_px)), 0, cols - 1);
+    const int r = std::clamp(static_cast<int>(std::floor(px[i].y / cell_px)), 0, rows - 1);
+    buckets[static_cast<size_t>(r) * static_cast<size_t>(cols) + static_cast<size_t>(c)].push_back(
+        static_cast<int>(i));
+  }
+  cv::Mat grid(rows, cols, CV_32F);
+  std::vector<std::pair<float, float>> found;  // squared distance, value
+  std::vector<float> nearest(static_cast<size_t>(count));
+  const auto k = static_cast<std::ptrdiff_t>(count);
+  const int max_ring = std::max(rows, cols);
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < cols; ++c) {
+      const float x = (static_cast<float>(c) + 0.5f) * static_cast<float>(cell_px);
+      const float y = (static_cast<float>(r) + 0.5f) * static_cast<float>(cell_px);
+      found.clear();
+      for (int ring = 0; ring <= max_ring; ++ring) {
+        for (int rr = r - ring; rr <= r + ring; ++rr) {
+          if (rr < 0 || rr >= rows) continue;
+          const bool edge_row = rr == r - ring || rr == r + ring;
+          for (int cc = c - ring; cc <= c + ring; cc += edge_row ? 1 : 2 * ring) {
+            if (cc >= 0 && cc < cols) {
+              for (const int i : buckets[static_cast<size_t>(rr) * static_cast<size_t>(cols) +
+                                         static_cast<size_t>(cc)]) {
+                const float dx = px[static_cast<size_t>(i)].x - x,
+                            dy = px[static_cast<size_t>(i)].y - y;
+                found.emplace_back(dx * dx + dy * dy, values[static_cast<size_t>(i)]);
+              }
+            }
+            if (ring == 0) break;
+          }
+        }
+        if (static_cast<std::ptrdiff_t>(found.size()) < k) continue;
+        std::nth_element(found.begin(), found.begin() + (k - 1), found.end());
+        const float reach = (static_cast<float>(ring) + 0.5f) * static_cast<float>(cell_px);
+        if (found[static_cast<size_t>(k - 1)].first <= reach * reach) break;
+      }
+      for (size_t i = 0; i < nearest.size(); ++i) nearest[i] = found[i].second;
+      std::sort(nearest.begin(), nearest.end());
+      grid.at<float>(r, c) = count % 2 == 1 ? nearest[static_cast<size_t>(count / 2)]
+                                            : 0.5f * (nearest[static_cast<size_t>(count / 2 - 1)] +
+                                                      nearest[static_cast<size_t>(count / 2)]);
+    }
+  }
+  return grid;
 }
 
 cv::Mat BlockInsideContent(const cv::Mat& content, int block_size) {
@@ -122,7 +181,8 @@ int16_t RowDisparityPercentile(std::vector<int16_t>& valid, double percentile) {
 }
 
 DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_gray,
-                                 const cv::Mat& left_color, std::vector<double> point_depths_m,
+                                 const cv::Mat& left_color,
+                                 const std::vector<cv::Vec3d>& points_in_left,
                                  const RowOffset& right_row_offset) const {
   if (left_gray.size() != rig_.image_size() || right_gray.size() != rig_.image_size() ||
       left_gray.type() != CV_8UC1 || right_gray.type() != CV_8UC1) {
@@ -130,7 +190,9 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
   }
   int min_disparity = min_disparity_, num_disparities = num_disparities_;
   if (options_.points_depth_margin >= 0 &&
-      static_cast<int>(point_depths_m.size()) >= options_.points_bound_min_points) {
+      static_cast<int>(points_in_left.size()) >= options_.points_bound_min_points) {
+    std::vector<double> point_depths_m;
+    for (const cv::Vec3d& p : points_in_left) point_depths_m.push_back(p[2]);
     const auto [p2_m, p98_m] = DepthQuantiles(point_depths_m, 0.02, 0.98);
     const double m = options_.points_depth_margin;
     const double near_m = std::max(options_.min_depth_m, p2_m / (1 + m));
@@ -166,7 +228,11 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
   // strip that the right camera cannot see (where the true partner would lie left of the right
   // image, SGBM still finds some partner, at too small a disparity).
   const int16_t invalid = static_cast<int16_t>((min_disparity - 1) * 16);
+  const cv::Mat support = SupportDisparity16(points_in_left, disparity16.size());
+  const int cell = options_.points_support_cell_px;
+  const double max_disagreement16 = 16 * options_.max_points_disagreement_px;
   std::vector<int16_t> valid;
+  int64_t unsupported_px = 0;
   for (int v = 0; v < disparity16.rows; ++v) {
     int16_t* row = disparity16.ptr<int16_t>(v);
     const uchar* inside_left = block_inside_left_.ptr<uchar>(v);
@@ -186,10 +252,20 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
         RowDisparityPercentile(valid, options_.edge_disparity_percentile);
     const int edge = static_cast<int>(std::ceil(edge_disparity16 / 16.0)) + options_.block_size / 2;
     for (int u = 0; u < std::min(edge, disparity16.cols); ++u) row[u] = invalid;
+    if (support.empty()) continue;
+    const float* support_row = support.ptr<float>(v / cell);
+    for (int u = 0; u < disparity16.cols; ++u) {
+      if (row[u] > min_disparity * 16 &&
+          std::abs(row[u] - support_row[u / cell]) > max_disagreement16) {
+        row[u] = invalid;
+        ++unsupported_px;
+      }
+    }
   }
   DensePoints out;
   out.disparity16 = disparity16;
   out.min_disparity = min_disparity;
+  out.unsupported_px = unsupported_px;
   std::vector<cv::Vec3d> points;
   const int stride = options_.sample_stride_px;
   for (int v = 0; v < disparity16.rows; v += stride) {
@@ -222,6 +298,23 @@ DensePoints DenseStereo::Compute(const cv::Mat& left_gray, const cv::Mat& right_
     out.left_px.emplace_back(px[i]);
   }
   return out;
+}
+
+cv::Mat DenseStereo::SupportDisparity16(const std::vector<cv::Vec3d>& points_in_left,
+                                        cv::Size size) const {
+  if (options_.max_points_disagreement_px <= 0) return {};
+  const cv::Matx33d rect_from_left = left_from_rect_.t();
+  std::vector<cv::Point2f> px;
+  std::vector<float> disparity16;
+  for (const cv::Vec3d& p : points_in_left) {
+    const cv::Vec3d q = rect_from_left * p;
+    if (!(q[2] > 0)) continue;
+    px.emplace_back(static_cast<float>(focal_px_ * q[0] / q[2] + cx_px_),
+                    static_cast<float>(focal_px_ * q[1] / q[2] + cy_px_));
+    disparity16.push_back(static_cast<float>(16 * focal_px_ * baseline_m_ / q[2]));
+  }
+  return NearestPointsMedianGrid(px, disparity16, size, options_.points_support_cell_px,
+                                 options_.points_support_count);
 }
 
 std::vector<cv::Vec3f> DenseStereo::PointsAtLeftPixels(

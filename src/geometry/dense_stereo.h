@@ -49,6 +49,18 @@ struct DenseStereoOptions {
   // raised completeness 0.909 -> 0.913 but the median error 4.68 -> 5.00 mm (docs/map.md).
   double points_depth_margin = -1;
   int points_bound_min_points = 20;
+  // A dense disparity farther than this many pixels (matching resolution) from the median
+  // disparity of the pair's points_support_count stereo points nearest to it is dropped: in
+  // turbid water SGBM locks onto noise and snow over whole patches that the speckle filter keeps
+  // (1.5-6 % of a turbid pair's samples off by over 15 cm); <= 0 turns the check off.
+  double max_points_disagreement_px = 2.5;
+  // The same for pairs reconstructed with marine snow suppressed, whose SGBM is noisier.
+  double snow_max_points_disagreement_px = 1.5;
+  // Stereo points whose median disparity a dense pixel is checked against; a pair with fewer
+  // points is not checked.
+  int points_support_count = 5;
+  // The nearest points are found once per cell of this side, pixels at the matching resolution.
+  int points_support_cell_px = 8;
 
   Status Check() const;
   template <typename V>
@@ -68,6 +80,10 @@ struct DenseStereoOptions {
     v("edge_disparity_percentile", edge_disparity_percentile);
     v("points_depth_margin", points_depth_margin);
     v("points_bound_min_points", points_bound_min_points);
+    v("max_points_disagreement_px", max_points_disagreement_px);
+    v("snow_max_points_disagreement_px", snow_max_points_disagreement_px);
+    v("points_support_count", points_support_count);
+    v("points_support_cell_px", points_support_cell_px);
   }
 };
 
@@ -77,6 +93,7 @@ struct DensePoints {
   std::vector<cv::Point2f> left_px;       // original (distorted) left pixel of each point
   cv::Mat disparity16;                    // SGBM disparity x 16 at the matching resolution
   int min_disparity = 0;                  // of the search: disparity16 <= 16 x this is invalid
+  int64_t unsupported_px = 0;             // matched pixels dropped by max_points_disagreement_px
 };
 
 // The semi-global matching settings stereo and motion stereo share.
@@ -103,6 +120,14 @@ std::pair<double, double> DepthQuantiles(std::vector<double>& depths_m, double l
 // row-edge rule of stereo and motion stereo. `valid` must not be empty.
 int16_t RowDisparityPercentile(std::vector<int16_t>& valid, double percentile);
 
+// Per cell of a grid of `cell_px` squares over `size` (CV_32F, ceil(size / cell_px) cells), the
+// median of the `count` `values` whose `px` lie nearest the cell's centre (the mean of the middle
+// two for even `count`); empty with fewer than `count` points. The stereo points' disparity that
+// dense matches are checked against.
+cv::Mat NearestPointsMedianGrid(const std::vector<cv::Point2f>& px,
+                                const std::vector<float>& values, cv::Size size, int cell_px,
+                                int count);
+
 // Pixels of `content` (255 on image content, 0 off it) whose whole matching block, one pixel
 // more as bilinear resampling blends the last content pixel, lies on content.
 cv::Mat BlockInsideContent(const cv::Mat& content, int block_size);
@@ -113,12 +138,13 @@ class DenseStereo {
   DenseStereo(const StereoRig& rig, const DenseStereoOptions& options);
 
   // `left_gray`/`right_gray`: 8-bit grey images to match (enhanced or not) of the rig's size;
-  // `left_color`: the original left image for colours (grey or BGR); `point_depths_m`: the
-  // depths of the pair's stereo points, which bound the search (points_depth_margin);
+  // `left_color`: the original left image for colours (grey or BGR); `points_in_left`: the
+  // pair's stereo points (left camera frame, metres), which bound the search
+  // (points_depth_margin) and check the dense disparities (max_points_disagreement_px);
   // `right_row_offset`: the pair's residual vertical misalignment (full-resolution rectified
   // pixels, VerticalAlignment), removed from the right image before matching. Thread-safe.
   DensePoints Compute(const cv::Mat& left_gray, const cv::Mat& right_gray,
-                      const cv::Mat& left_color, std::vector<double> point_depths_m = {},
+                      const cv::Mat& left_color, const std::vector<cv::Vec3d>& points_in_left = {},
                       const RowOffset& right_row_offset = {}) const;
 
   // Points in the left camera frame at original left pixels, from the disparity map of Compute
@@ -127,6 +153,10 @@ class DenseStereo {
                                             const std::vector<cv::Point2f>& left_px) const;
 
  private:
+  // NearestPointsMedianGrid of the stereo points' disparity x 16 over the rectified left image
+  // of `size` (matching resolution); empty when the check is off or the points too few.
+  cv::Mat SupportDisparity16(const std::vector<cv::Vec3d>& points_in_left, cv::Size size) const;
+
   DenseStereoOptions options_;
   double scale_ = 1.0;  // matching resolution / recorded resolution
   cv::Matx33d left_from_rect_;

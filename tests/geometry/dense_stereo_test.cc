@@ -154,6 +154,95 @@ TEST_F(DenseStereoTest, PointsAtLeftPixelsGiveTheDepthThere) {
   EXPECT_TRUE(std::isnan(dense.PointsAtLeftPixels(DensePoints{}, px)[0][2]));
 }
 
+// A patch that SGBM matches coherently at another disparity (as noise and snow give in turbid
+// water): the pair's stereo points on the plane do not support it, so it gives no points, and the
+// plane keeps its points.
+TEST_F(DenseStereoTest, DisparitiesThePairsPointsDoNotSupportAreDropped) {
+  cv::Mat right = right_.clone();
+  const cv::Rect patch(300, 180, 120, 120);
+  ShiftedLeft(left_, 12.0)(patch).copyTo(right(patch));  // depth 4.17 m there
+  std::vector<cv::Vec3d> plane_points;  // the pair's stereo points: a 40 px grid on the plane
+  for (double v = 20; v < 480; v += 40) {
+    for (double u = 40; u < 640; u += 40) {
+      plane_points.emplace_back((u - 319.5) * kDepthM / kFocalPx, (v - 239.5) * kDepthM / kFocalPx,
+                                kDepthM);
+    }
+  }
+  DenseStereoOptions off;
+  off.max_points_disagreement_px = 0;
+  const auto count = [&](const DensePoints& d, bool far) {
+    size_t n = 0;
+    for (const cv::Vec3f& p : d.points_in_left) {
+      n += far ? p[2] > 1.5 * kDepthM : std::abs(p[2] - kDepthM) <= 0.01 * kDepthM;
+    }
+    return n;
+  };
+  const DensePoints unchecked = DenseStereo(rig_, off).Compute(left_, right, left_, plane_points);
+  const DensePoints checked = DenseStereo(rig_, {}).Compute(left_, right, left_, plane_points);
+  const DensePoints no_points = DenseStereo(rig_, {}).Compute(left_, right, left_);
+  std::cout << "far points: unchecked " << count(unchecked, true) << ", checked "
+            << count(checked, true) << "; on the plane " << count(unchecked, false) << " / "
+            << count(checked, false) << "\n";
+  EXPECT_GT(count(unchecked, true), 1000u);
+  EXPECT_EQ(count(checked, true), 0u);
+  EXPECT_GE(count(checked, false), 0.98 * static_cast<double>(count(unchecked, false)));
+  // Without stereo points there is nothing to check against.
+  EXPECT_EQ(no_points.points_in_left.size(), unchecked.points_in_left.size());
+}
+
+TEST(NearestPointsMedianGridTest, EachCellGetsTheMedianOfItsNearestPoints) {
+  // Four points near the left edge with a stray value, four near the right edge.
+  const std::vector<cv::Point2f> px{{2, 2},  {6, 2},  {2, 6},  {6, 6},
+                                    {34, 2}, {38, 2}, {34, 6}, {38, 6}};
+  const std::vector<float> values{10, 11, 12, 90, 50, 51, 52, 53};
+  const cv::Mat grid = NearestPointsMedianGrid(px, values, cv::Size(40, 10), 8, 3);
+  ASSERT_EQ(grid.size(), cv::Size(5, 2));
+  // Cell (0, 0), centre (4, 4): all four left points are equally near; any three of them hold at
+  // most one 90, so the median is 11 or 12.
+  EXPECT_GE(grid.at<float>(0, 0), 11);
+  EXPECT_LE(grid.at<float>(0, 0), 12);
+  EXPECT_NEAR(grid.at<float>(0, 4), 51.5, 1.0);  // centre (36, 4): right points
+  EXPECT_NEAR(grid.at<float>(1, 4), 51.5, 1.0);
+  // Even count: the mean of the middle two of the four nearest.
+  const cv::Mat even = NearestPointsMedianGrid(px, values, cv::Size(40, 10), 8, 4);
+  EXPECT_FLOAT_EQ(even.at<float>(0, 0), 11.5f);
+  // Fewer points than asked for: no grid.
+  EXPECT_TRUE(NearestPointsMedianGrid(px, values, cv::Size(40, 10), 8, 9).empty());
+}
+
+// The ring search of the buckets gives the same medians as comparing every point, for sparse and
+// dense point sets, points off the grid included.
+TEST(NearestPointsMedianGridTest, MatchesTheMedianOverAllPoints) {
+  cv::RNG rng(7);
+  for (const int n : {5, 40, 3000}) {
+    std::vector<cv::Point2f> px;
+    std::vector<float> values;
+    for (int i = 0; i < n; ++i) {
+      px.emplace_back(rng.uniform(-20.f, 340.f), rng.uniform(-20.f, 200.f));
+      values.push_back(rng.uniform(0.f, 100.f));
+    }
+    const int count = 5, cell = 8;
+    const cv::Mat grid = NearestPointsMedianGrid(px, values, cv::Size(320, 180), cell, count);
+    ASSERT_EQ(grid.size(), cv::Size(40, 23));
+    for (int r = 0; r < grid.rows; ++r) {
+      for (int c = 0; c < grid.cols; ++c) {
+        const float x = (c + 0.5f) * cell, y = (r + 0.5f) * cell;
+        std::vector<std::pair<float, float>> all;
+        for (int i = 0; i < n; ++i) {
+          all.emplace_back((px[i].x - x) * (px[i].x - x) + (px[i].y - y) * (px[i].y - y),
+                           values[i]);
+        }
+        std::sort(all.begin(), all.end());
+        std::vector<float> nearest;
+        for (int i = 0; i < count; ++i) nearest.push_back(all[i].second);
+        std::sort(nearest.begin(), nearest.end());
+        ASSERT_FLOAT_EQ(grid.at<float>(r, c), nearest[count / 2])
+            << n << " points, cell " << r << ", " << c;
+      }
+    }
+  }
+}
+
 TEST_F(DenseStereoTest, BadOptionsNameTheKey) {
   auto message = [&](const DenseStereoOptions& o) -> std::string {
     try {
@@ -172,6 +261,9 @@ TEST_F(DenseStereoTest, BadOptionsNameTheKey) {
   o = {};
   o.sample_stride_px = 0;
   EXPECT_NE(message(o).find("dense.sample_stride_px"), std::string::npos) << message(o);
+  o = {};
+  o.points_support_count = 0;
+  EXPECT_NE(message(o).find("dense.points_support_count"), std::string::npos) << message(o);
   EXPECT_EQ(message(DenseStereoOptions{}), "");
   const DenseStereo dense(rig_, {});
   EXPECT_THROW(dense.Compute(left_(cv::Rect(0, 0, 320, 240)), right_, left_), InputError);
