@@ -558,7 +558,7 @@ dense:
   # (1.5-6 % of a turbid pair's samples off by over 15 cm); <= 0 turns the check off.
   max_points_disagreement_px: 2.5
   # The same for pairs reconstructed with marine snow suppressed, whose SGBM is noisier.
-  snow_max_points_disagreement_px: 1.5
+  snow_max_points_disagreement_px: 1.0
   # Stereo points whose median disparity a dense pixel is checked against; a pair with fewer
   # points is not checked.
   points_support_count: 5
@@ -643,6 +643,10 @@ map:
     # A landmark the adjustment moves behind a camera that sees it or farther than this from it is
     # dropped: a point whose rays are nearly parallel can run off along them (> 0).
     max_landmark_depth_m: 30
+    # An observation whose keypoint has a dense (SGBM) depth but no stereo match is adjusted in
+    # both cameras, its right position the dense point's projection, as a stereo point is; off:
+    # in the left camera only, with no depth constraint.
+    dense_depth_residuals: true
   # Fusion of points into the height map and its mesh.
   fusion:
     # Side of one map cell on the seafloor plane, metres (bounds the mesh density).

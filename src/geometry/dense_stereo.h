@@ -55,7 +55,7 @@ struct DenseStereoOptions {
   // (1.5-6 % of a turbid pair's samples off by over 15 cm); <= 0 turns the check off.
   double max_points_disagreement_px = 2.5;
   // The same for pairs reconstructed with marine snow suppressed, whose SGBM is noisier.
-  double snow_max_points_disagreement_px = 1.5;
+  double snow_max_points_disagreement_px = 1.0;
   // Stereo points whose median disparity a dense pixel is checked against; a pair with fewer
   // points is not checked.
   int points_support_count = 5;

@@ -330,9 +330,12 @@ struct MapBuilder::Window {
   struct Pair {
     int slot = 0;  // in the segment's pairs
     PoseParams cam_from_world{};
-    std::vector<Eigen::Vector2d> left_normalized;    // per keypoint
-    std::vector<int> point_of_keypoint;              // stereo point of each keypoint, -1: none
-    std::vector<Eigen::Vector2d> right_normalized;   // per stereo point
+    std::vector<Eigen::Vector2d> left_normalized;   // per keypoint
+    std::vector<int> point_of_keypoint;             // stereo point of each keypoint, -1: none
+    std::vector<Eigen::Vector2d> right_normalized;  // per stereo point
+    // Per keypoint: the right-camera projection of its dense depth (no stereo match), NaN where
+    // there is none; empty unless bundle_adjustment.dense_depth_residuals.
+    std::vector<Eigen::Vector2d> dense_right_normalized;
     std::vector<Eigen::Vector2f> left_px, right_px;  // per keypoint / per stereo point
     std::vector<int64_t> landmark_of_keypoint;       // -1: none
     std::vector<cv::Vec3f> dense_in_left;
@@ -644,6 +647,17 @@ void MapBuilder::AddToWindow(const PairObservation& pair, const Eigen::Isometry3
   wp.landmark_of_keypoint.assign(keypoints, -1);
   wp.dense_in_left = pair.dense_in_left;
   wp.dense_colors = pair.dense_colors;
+  if (options_.bundle_adjustment.dense_depth_residuals && !pair.keypoint_in_left.empty()) {
+    const StereoCalibration& c = rig_.calibration();
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    wp.dense_right_normalized.assign(keypoints, Eigen::Vector2d(nan, nan));
+    for (size_t kp = 0; kp < keypoints; ++kp) {
+      const cv::Vec3f& p = pair.keypoint_in_left[kp];
+      if (wp.point_of_keypoint[kp] >= 0 || !std::isfinite(p[2])) continue;
+      const cv::Vec3d q = c.R * cv::Vec3d(p[0], p[1], p[2]) + c.T;
+      if (q[2] > 0) wp.dense_right_normalized[kp] = {q[0] / q[2], q[1] / q[2]};
+    }
+  }
   if (options_.motion_stereo.enabled) {
     wp.motion_gray = pair.motion_gray;
     wp.motion_color = pair.motion_color;
@@ -815,10 +829,16 @@ void MapBuilder::Adjust() {
           id,
           std::array<double, 3>{l.point_in_world.x(), l.point_in_world.y(), l.point_in_world.z()});
       const int i = wp->point_of_keypoint[kp];
+      const Eigen::Vector2d* right = nullptr;
       if (i >= 0) {
+        right = &wp->right_normalized[i];
+      } else if (!wp->dense_right_normalized.empty() &&
+                 std::isfinite(wp->dense_right_normalized[kp].x())) {
+        right = &wp->dense_right_normalized[kp];
+      }
+      if (right) {
         auto* cost = new ceres::AutoDiffCostFunction<StereoReprojectionCost, 4, 6, 3>(
-            new StereoReprojectionCost(wp->left_normalized[kp], wp->right_normalized[i], r_rl, t_rl,
-                                       fl, fr));
+            new StereoReprojectionCost(wp->left_normalized[kp], *right, r_rl, t_rl, fl, fr));
         problem.AddResidualBlock(cost, &loss, wp->cam_from_world.data(), it->second.data());
       } else {
         auto* cost = new ceres::AutoDiffCostFunction<MonoReprojectionCost, 2, 6, 3>(

@@ -139,6 +139,10 @@ struct BundleAdjustmentOptions {
   // A landmark the adjustment moves behind a camera that sees it or farther than this from it is
   // dropped: a point whose rays are nearly parallel can run off along them (> 0).
   double max_landmark_depth_m = 30.0;
+  // An observation whose keypoint has a dense (SGBM) depth but no stereo match is adjusted in
+  // both cameras, its right position the dense point's projection, as a stereo point is; off:
+  // in the left camera only, with no depth constraint.
+  bool dense_depth_residuals = true;
 
   Status Check() const;
   template <typename V>
@@ -148,6 +152,7 @@ struct BundleAdjustmentOptions {
     v("max_iterations", max_iterations);
     v("huber_px", huber_px);
     v("max_landmark_depth_m", max_landmark_depth_m);
+    v("dense_depth_residuals", dense_depth_residuals);
   }
 };
 

@@ -333,6 +333,47 @@ TEST_F(MapBuilderTest, BundleAdjustmentLowersThePointError) {
   }
 }
 
+// Turbid water in miniature: only every 40th stereo point keeps its stereo match, the others a
+// dense depth (here the same noisy triangulation, as SGBM would give). Adjusted in the left camera
+// only, those observations leave the poses to the few stereo points; adjusted in both cameras
+// (`dense_depth_residuals`) they constrain the poses as stereo points do.
+TEST_F(MapBuilderTest, DenseDepthResidualsConstrainThePosesWhereStereoPointsAreFew) {
+  std::vector<Observation> obs = ObserveAll(rig_, scene_, 0.5);
+  for (Observation& o : obs) {
+    PairObservation& p = o.pair;
+    PairObservation few = p;
+    few.left_px.clear();
+    few.right_px.clear();
+    few.point_in_left.clear();
+    few.colors.clear();
+    few.point_keypoint.clear();
+    for (size_t i = 0; i < p.size(); i += 40) {
+      few.left_px.push_back(p.left_px[i]);
+      few.right_px.push_back(p.right_px[i]);
+      few.point_in_left.push_back(p.point_in_left[i]);
+      few.colors.push_back(p.colors[i]);
+      few.point_keypoint.push_back(p.point_keypoint[i]);
+    }
+    // keypoint_in_left keeps every triangulated depth: the others are now dense depths.
+    p = std::move(few);
+  }
+  MapOptions off, on;
+  off.bundle_adjustment.dense_depth_residuals = false;
+  on.bundle_adjustment.dense_depth_residuals = true;
+  const MapRun with = Feed(rig_, obs, on), without = Feed(rig_, obs, off);
+  for (const MapRun* run : {&with, &without}) {
+    ASSERT_EQ(run->builder->num_segments(), 1);
+    ASSERT_EQ(run->builder->segment(0).pairs.size(), obs.size());
+  }
+  const PoseErrors pose_on = PoseErrorsOf(with.builder->segment(0), scene_);
+  const PoseErrors pose_off = PoseErrorsOf(without.builder->segment(0), scene_);
+  std::cout << "stereo points 1 in 40, dense-depth residuals on / off: worst pose error "
+            << pose_on.worst_position_m * 1000 << " / " << pose_off.worst_position_m * 1000
+            << " mm, " << pose_on.worst_angle_deg << " / " << pose_off.worst_angle_deg << " deg\n";
+  EXPECT_LT(pose_on.worst_position_m, 0.7 * pose_off.worst_position_m);
+  EXPECT_LT(pose_on.worst_angle_deg, pose_off.worst_angle_deg);
+}
+
 // A landmark the adjustment moves beyond max_landmark_depth_m (or behind a camera) is dropped,
 // not fused: with the limit below the floor's 2 m every adjusted landmark goes.
 TEST_F(MapBuilderTest, AdjustedLandmarksBeyondTheDepthLimitAreDropped) {
