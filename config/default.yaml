@@ -704,6 +704,12 @@ map:
     max_stereo_disagreement: 0.03
     # Side of those cells, pixels at the matching size.
     agreement_cell_px: 4
+    # Where no stereo dense point lies in its cell (the left strip the right camera misses), a
+    # point farther than this fraction of depth from the median depth of the support_count stereo
+    # dense points nearest to it is not fused; 0 fuses it anyway.
+    max_support_disagreement: 0.05
+    # Stereo dense points whose median depth that check takes.
+    support_count: 5
     # > 0: fuse a point only if its cell (this many pixels square at the matching size) holds no
     # stereo dense point, so motion stereo only fills stereo's gaps; 0: fuse it there too
     # (checked as above: its longer baseline makes it the more accurate one; docs/map.md).

@@ -28,6 +28,8 @@ Status MotionStereoOptions::Check() const {
        CheckAtLeast("sample_stride_px", sample_stride_px, 1),
        CheckAtLeast("max_stereo_disagreement", max_stereo_disagreement, 0.0),
        CheckAtLeast("agreement_cell_px", agreement_cell_px, 1),
+       CheckAtLeast("max_support_disagreement", max_support_disagreement, 0.0),
+       CheckAtLeast("support_count", support_count, 1),
        CheckAtLeast("fill_cell_px", fill_cell_px, 0), CheckAtLeast("weight", weight, 0.0)});
 }
 

@@ -990,9 +990,14 @@ void MapBuilder::FuseMotionStereo() {
   const cv::Size cells((size.width + cell - 1) / cell, (size.height + cell - 1) / cell);
   cv::Mat depth_sum = cv::Mat::zeros(cells, CV_64FC1),
           depth_count = cv::Mat::zeros(cells, CV_32SC1);
+  // Where no stereo point lies in a cell: the median depth of the nearest ones
+  // (max_support_disagreement), on a grid of the same cells.
+  cv::Mat support_depth;
   if (!ref.dense_in_left.empty()) {
     const std::vector<cv::Point2d> px = rig_.ProjectLeft(
         std::vector<cv::Vec3d>(ref.dense_in_left.begin(), ref.dense_in_left.end()));
+    std::vector<cv::Point2f> support_px;
+    std::vector<float> support_z;
     for (size_t i = 0; i < px.size(); ++i) {
       // Pixel centres scale as (u + 0.5) s - 0.5; +0.5 again rounds to the nearest pixel.
       const int cx = static_cast<int>(std::floor((px[i].x + 0.5) * sx / cell));
@@ -1000,6 +1005,12 @@ void MapBuilder::FuseMotionStereo() {
       if (cx < 0 || cy < 0 || cx >= cells.width || cy >= cells.height) continue;
       depth_sum.at<double>(cy, cx) += ref.dense_in_left[i][2];
       ++depth_count.at<int>(cy, cx);
+      support_px.emplace_back(static_cast<float>((px[i].x + 0.5) * sx / cell),
+                              static_cast<float>((px[i].y + 0.5) * sy / cell));
+      support_z.push_back(ref.dense_in_left[i][2]);
+    }
+    if (o.max_support_disagreement > 0) {
+      support_depth = NearestPointsMedianGrid(support_px, support_z, cells, 1, o.support_count);
     }
   }
   const Eigen::Isometry3d world_from_ref = WorldFromCamFromParams(ref.cam_from_world);
@@ -1032,6 +1043,12 @@ void MapBuilder::FuseMotionStereo() {
         const double stereo_depth_m = depth_sum.at<double>(cy, cx) / n;
         if (o.max_stereo_disagreement > 0 &&
             std::abs(p[2] - stereo_depth_m) > o.max_stereo_disagreement * stereo_depth_m) {
+          ++motion_disagreeing_;
+          continue;
+        }
+      } else if (!support_depth.empty()) {
+        const double support_m = support_depth.at<float>(cy, cx);
+        if (std::abs(p[2] - support_m) > o.max_support_disagreement * support_m) {
           ++motion_disagreeing_;
           continue;
         }
