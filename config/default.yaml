@@ -670,7 +670,7 @@ map:
     max_width_px: 640
     # Smallest angle the baseline subtends at the middle of the depth range, degrees; shorter
     # motion is skipped (depth would be ill-posed).
-    min_parallax_deg: 3
+    min_parallax_deg: 4
     # The disparity search spans the given depth range widened by this fraction on both ends.
     depth_margin: 0.3
     # Skip a pair of views whose search would need more disparities than this (very deep relief).
@@ -716,9 +716,13 @@ map:
     fill_cell_px: 0
     # Fusion weight of one point (the map's dense_weight is that of a stereo dense point).
     weight: 0.25
-    # Match each pair's left image against the previous pair's too, not only the next one's (a
-    # segment's last pair always uses the previous one).
+    # Match each pair's left image against a pair behind it too, not only one ahead (a
+    # segment's last pairs, with none ahead, always use one behind).
     both_neighbours: false
+    # A partner is the nearest of this many pairs ahead (or behind) whose motion suffices
+    # (min_parallax_deg): turbid dives, where the selector often loses tracking, select pairs a
+    # few frames apart. 1 takes the neighbours only.
+    partner_search_pairs: 4
   # Fusion weight of a landmark per pair that saw it.
   landmark_weight: 1
   # Fusion weight of one dense (semi-global matching) point: a cell needs several agreeing dense

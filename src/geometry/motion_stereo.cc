@@ -13,24 +13,26 @@
 namespace reefmesh {
 
 Status MotionStereoOptions::Check() const {
-  return FirstError(
-      {CheckRange("max_width_px", max_width_px, 32, 100000),
-       CheckRange("min_parallax_deg", min_parallax_deg, 0.0, 90.0),
-       CheckRange("depth_margin", depth_margin, 0.0, 0.9),
-       CheckRange("max_disparities", max_disparities, 16, 4096),
-       CheckRange("max_canvas_scale", max_canvas_scale, 1.0, 4.0),
-       CheckRange("edge_disparity_percentile", edge_disparity_percentile, 0.0, 100.0),
-       CheckRange("block_size", block_size, 1, 31), CheckOdd("block_size", block_size),
-       CheckRange("uniqueness_ratio", uniqueness_ratio, 0, 100),
-       CheckAtLeast("speckle_window_px", speckle_window_px, 0),
-       CheckAtLeast("speckle_range_px", speckle_range_px, 0),
-       CheckAtLeast("max_lr_difference_px", max_lr_difference_px, -1),
-       CheckAtLeast("sample_stride_px", sample_stride_px, 1),
-       CheckAtLeast("max_stereo_disagreement", max_stereo_disagreement, 0.0),
-       CheckAtLeast("agreement_cell_px", agreement_cell_px, 1),
-       CheckAtLeast("max_support_disagreement", max_support_disagreement, 0.0),
-       CheckAtLeast("support_count", support_count, 1),
-       CheckAtLeast("fill_cell_px", fill_cell_px, 0), CheckAtLeast("weight", weight, 0.0)});
+  return FirstError({CheckRange("max_width_px", max_width_px, 32, 100000),
+                     CheckRange("min_parallax_deg", min_parallax_deg, 0.0, 90.0),
+                     CheckRange("depth_margin", depth_margin, 0.0, 0.9),
+                     CheckRange("max_disparities", max_disparities, 16, 4096),
+                     CheckRange("max_canvas_scale", max_canvas_scale, 1.0, 4.0),
+                     CheckRange("edge_disparity_percentile", edge_disparity_percentile, 0.0, 100.0),
+                     CheckRange("block_size", block_size, 1, 31),
+                     CheckOdd("block_size", block_size),
+                     CheckRange("uniqueness_ratio", uniqueness_ratio, 0, 100),
+                     CheckAtLeast("speckle_window_px", speckle_window_px, 0),
+                     CheckAtLeast("speckle_range_px", speckle_range_px, 0),
+                     CheckAtLeast("max_lr_difference_px", max_lr_difference_px, -1),
+                     CheckAtLeast("sample_stride_px", sample_stride_px, 1),
+                     CheckAtLeast("max_stereo_disagreement", max_stereo_disagreement, 0.0),
+                     CheckAtLeast("agreement_cell_px", agreement_cell_px, 1),
+                     CheckAtLeast("max_support_disagreement", max_support_disagreement, 0.0),
+                     CheckAtLeast("support_count", support_count, 1),
+                     CheckAtLeast("fill_cell_px", fill_cell_px, 0),
+                     CheckAtLeast("weight", weight, 0.0),
+                     CheckAtLeast("partner_search_pairs", partner_search_pairs, 1)});
 }
 
 cv::Size MotionStereoSize(cv::Size image_size, const MotionStereoOptions& options) {
@@ -81,6 +83,12 @@ cv::Point2d Unturn(Turn turn, double u, double v, cv::Size size) {
 
 }  // namespace
 
+bool MotionBaselineSuffices(double baseline_m, double min_depth_m, double max_depth_m,
+                            const MotionStereoOptions& options) {
+  const double mid_depth_m = 0.5 * (min_depth_m + max_depth_m);
+  return std::atan2(baseline_m, mid_depth_m) * 180.0 / std::numbers::pi >= options.min_parallax_deg;
+}
+
 MotionStereoPoints ComputeMotionStereo(const cv::Mat& ref_gray, const cv::Mat& ref_color,
                                        const cv::Mat& other_gray, const cv::Matx33d& K,
                                        const std::vector<double>& D, cv::Size image_size,
@@ -99,9 +107,7 @@ MotionStereoPoints ComputeMotionStereo(const cv::Mat& ref_gray, const cv::Mat& r
                      FormatValue(max_depth_m) + "] m");
   }
   MotionStereoPoints out;
-  const double baseline_m = cv::norm(t);
-  const double mid_depth_m = 0.5 * (min_depth_m + max_depth_m);
-  if (std::atan2(baseline_m, mid_depth_m) * 180.0 / std::numbers::pi < options.min_parallax_deg) {
+  if (!MotionBaselineSuffices(cv::norm(t), min_depth_m, max_depth_m, options)) {
     out.status = MotionStereoStatus::kShortBaseline;
     return out;
   }

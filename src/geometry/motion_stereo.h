@@ -25,7 +25,7 @@ struct MotionStereoOptions {
   int max_width_px = 640;
   // Smallest angle the baseline subtends at the middle of the depth range, degrees; shorter
   // motion is skipped (depth would be ill-posed).
-  double min_parallax_deg = 3.0;
+  double min_parallax_deg = 4.0;
   // The disparity search spans the given depth range widened by this fraction on both ends.
   double depth_margin = 0.3;
   // Skip a pair of views whose search would need more disparities than this (very deep relief).
@@ -70,9 +70,13 @@ struct MotionStereoOptions {
   int fill_cell_px = 0;
   // Fusion weight of one point (the map's dense_weight is that of a stereo dense point).
   double weight = 0.25;
-  // Match each pair's left image against the previous pair's too, not only the next one's (a
-  // segment's last pair always uses the previous one).
+  // Match each pair's left image against a pair behind it too, not only one ahead (a segment's
+  // last pairs, with none ahead, always use one behind).
   bool both_neighbours = false;
+  // A partner is the nearest of this many pairs ahead (or behind) whose motion suffices
+  // (min_parallax_deg): turbid dives, where the selector often loses tracking, select pairs a few
+  // frames apart. 1 takes the neighbours only.
+  int partner_search_pairs = 4;
 
   Status Check() const;
   template <typename V>
@@ -98,11 +102,17 @@ struct MotionStereoOptions {
     v("fill_cell_px", fill_cell_px);
     v("weight", weight);
     v("both_neighbours", both_neighbours);
+    v("partner_search_pairs", partner_search_pairs);
   }
 };
 
 // The size images are matched at for a camera of `image_size`.
 cv::Size MotionStereoSize(cv::Size image_size, const MotionStereoOptions& options);
+
+// Whether a motion of `baseline_m` subtends at least options.min_parallax_deg at the middle of
+// [min_depth_m, max_depth_m]: shorter motion gives ComputeMotionStereo kShortBaseline.
+bool MotionBaselineSuffices(double baseline_m, double min_depth_m, double max_depth_m,
+                            const MotionStereoOptions& options);
 
 enum class MotionStereoStatus {
   kOk,                  // matched (the point list may still be empty)

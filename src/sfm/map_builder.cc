@@ -14,6 +14,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/features2d.hpp>
+#include <optional>
 #include <set>
 #include <tuple>
 
@@ -356,9 +357,13 @@ struct MapBuilder::Window {
     bool stereo = false;  // some observation is a stereo point (depth known from the rig)
   };
   std::deque<Pair> pairs;
-  // The last retired pair's motion-stereo image and pose: the partner of a segment's last pair.
-  cv::Mat retired_gray;
-  PoseParams retired_cam_from_world{};
+  // The last retired pairs' motion-stereo images and poses, newest first: partners behind a
+  // pair (a segment's last pairs have none ahead).
+  struct Retired {
+    cv::Mat gray;
+    PoseParams cam_from_world{};
+  };
+  std::deque<Retired> retired;
   std::map<int64_t, Landmark> landmarks;  // ordered by id: deterministic iteration
   int64_t next_id = 0;
 
@@ -959,8 +964,11 @@ void MapBuilder::Retire(bool all) {
       images.right_point_ids.push_back(id);
     }
     segment.pairs[oldest.slot].final = true;
-    w.retired_gray = oldest.motion_gray;
-    w.retired_cam_from_world = oldest.cam_from_world;
+    if (!oldest.motion_gray.empty()) {
+      w.retired.push_front({oldest.motion_gray, oldest.cam_from_world});
+      if (w.retired.size() > static_cast<size_t>(options_.motion_stereo.partner_search_pairs))
+        w.retired.pop_back();
+    }
     w.pairs.pop_front();
   }
   segment.surface->UpdateMesh();
@@ -973,13 +981,35 @@ void MapBuilder::FuseMotionStereo() {
   const Window::Pair& ref = w.pairs[0];
   if (ref.motion_gray.empty() || !(ref.max_depth_m > ref.min_depth_m) || !(ref.min_depth_m > 0))
     return;
-  // Partners: the next pair, and the one before (with both_neighbours, or for a segment's last
-  // pair, which has no next).
-  std::vector<std::pair<const cv::Mat*, const PoseParams*>> partners;
-  if (w.pairs.size() >= 2)
-    partners.emplace_back(&w.pairs[1].motion_gray, &w.pairs[1].cam_from_world);
-  if (!w.retired_gray.empty() && (o.both_neighbours || partners.empty()))
-    partners.emplace_back(&w.retired_gray, &w.retired_cam_from_world);
+  // Partners: the nearest pair ahead whose motion suffices (of partner_search_pairs), and the
+  // nearest such pair behind with both_neighbours or when none ahead does (a segment's last
+  // pairs). With neither, the next pair (or the last one behind) is tried and reported short.
+  const Eigen::Vector3d ref_centre = WorldFromCamFromParams(ref.cam_from_world).translation();
+  const auto suffices = [&](const PoseParams& cam_from_world) {
+    const double baseline_m =
+        (WorldFromCamFromParams(cam_from_world).translation() - ref_centre).norm();
+    return MotionBaselineSuffices(baseline_m, ref.min_depth_m, ref.max_depth_m, o);
+  };
+  using Partner = std::pair<const cv::Mat*, const PoseParams*>;
+  std::optional<Partner> ahead, behind, fallback;
+  const size_t search = static_cast<size_t>(o.partner_search_pairs);
+  for (size_t k = 1; k < w.pairs.size() && k <= search && !ahead; ++k) {
+    const Window::Pair& p = w.pairs[k];
+    if (p.motion_gray.empty()) continue;
+    if (!fallback) fallback = Partner{&p.motion_gray, &p.cam_from_world};
+    if (suffices(p.cam_from_world)) ahead = Partner{&p.motion_gray, &p.cam_from_world};
+  }
+  for (const Window::Retired& r : w.retired) {
+    if (!fallback) fallback = Partner{&r.gray, &r.cam_from_world};
+    if (suffices(r.cam_from_world)) {
+      behind = Partner{&r.gray, &r.cam_from_world};
+      break;
+    }
+  }
+  std::vector<Partner> partners;
+  if (ahead) partners.push_back(*ahead);
+  if (behind && (o.both_neighbours || !ahead)) partners.push_back(*behind);
+  if (partners.empty() && fallback) partners.push_back(*fallback);
   // The stereo dense points' mean depth per cell of the reference image: a motion-stereo point
   // where stereo has a depth must agree with it (a wrong match of either is then not fused), and
   // with fill_cell_px it is not fused there at all.
@@ -1088,6 +1118,7 @@ size_t MapBuilder::window_bytes() const {
              p.dense_in_left.size() * (sizeof(cv::Vec3f) + sizeof(cv::Vec3b)) +
              p.motion_gray.total() * p.motion_gray.elemSize() +
              p.motion_color.total() * p.motion_color.elemSize();
+  for (const Window::Retired& r : window_->retired) bytes += r.gray.total() * r.gray.elemSize();
   for (const auto& [id, l] : window_->landmarks)
     bytes += sizeof(l) + l.descriptor.total() * l.descriptor.elemSize() +
              l.track.size() * sizeof(std::pair<int, int>);

@@ -11,6 +11,7 @@
 #include <random>
 #include <set>
 
+#include "geometry/motion_stereo.h"
 #include "geometry/triangulation.h"
 #include "io/calibration.h"
 #include "util/status.h"
@@ -431,6 +432,37 @@ TEST_F(MapBuilderTest, TwoViewLandmarksFillTheStripTheRightCameraMisses) {
   EXPECT_LT(error_on, 0.006);
   EXPECT_EQ(PointErrorsOf(on_run.builder->segment(0), scene, obs).impure_tracks, 0);
   EXPECT_LT(PoseErrorsOf(on_run.builder->segment(0), scene).worst_position_m, 0.005);
+}
+
+// Motion stereo looks past a neighbour whose motion is too short (pairs selected a few frames
+// apart, as in turbid water) for the nearest pair that subtends min_parallax_deg, ahead or, for a
+// segment's last pairs, behind. The transect's 0.3 m steps subtend 8.5 degrees at 2 m, two steps
+// 16.7: at 12 degrees every neighbour is too close and every second pair suffices.
+TEST_F(MapBuilderTest, MotionStereoPartnerIsTheNearestPairWhoseMotionSuffices) {
+  std::vector<Observation> obs = ObserveAll(rig_, scene_, 0.0);
+  MapOptions options;
+  options.motion_stereo.min_parallax_deg = 12;
+  const cv::Size size = MotionStereoSize(rig_.image_size(), options.motion_stereo);
+  cv::Mat texture(size, CV_8UC1);
+  cv::RNG(5).fill(texture, cv::RNG::UNIFORM, 0, 256);
+  for (Observation& o : obs) {
+    o.pair.motion_gray = texture;
+    o.pair.motion_color = texture;
+  }
+  const int num_pairs = static_cast<int>(obs.size());
+  options.motion_stereo.partner_search_pairs = 1;
+  const MapRun neighbours = Feed(rig_, obs, options);
+  options.motion_stereo.partner_search_pairs = 2;
+  const MapRun searched = Feed(rig_, obs, options);
+  ASSERT_EQ(searched.builder->num_segments(), 1);
+  ASSERT_EQ(searched.builder->segment(0).pairs.size(), obs.size());
+  // Neighbours only: every pair's partner is short.
+  EXPECT_EQ(neighbours.builder->motion_skipped(), num_pairs);
+  // Two pairs either way: every pair finds one (the last two pairs look behind).
+  EXPECT_EQ(searched.builder->motion_skipped(), 0);
+  options.motion_stereo.min_parallax_deg = 20;  // three steps (24.2 degrees) would be needed
+  const MapRun too_short = Feed(rig_, obs, options);
+  EXPECT_EQ(too_short.builder->motion_skipped(), num_pairs);
 }
 
 // Epipolar-guided two-view matching (map.two_view.max_epipolar_px) and two-view landmarks kept
