@@ -251,4 +251,55 @@ MotionStereoPoints ComputeMotionStereo(const cv::Mat& ref_gray, const cv::Mat& r
   return out;
 }
 
+MotionStereoCheck::MotionStereoCheck(const std::vector<cv::Point2f>& stereo_px,
+                                     const std::vector<float>& stereo_depth_m, cv::Size size,
+                                     const MotionStereoOptions& options)
+    : options_(options),
+      cell_px_(options.fill_cell_px > 0 ? options.fill_cell_px : options.agreement_cell_px) {
+  if (stereo_px.size() != stereo_depth_m.size()) {
+    throw InputError("motion stereo check: " + std::to_string(stereo_px.size()) + " pixels but " +
+                     std::to_string(stereo_depth_m.size()) + " depths");
+  }
+  const cv::Size cells((size.width + cell_px_ - 1) / cell_px_,
+                       (size.height + cell_px_ - 1) / cell_px_);
+  depth_sum_ = cv::Mat::zeros(cells, CV_64FC1);
+  depth_count_ = cv::Mat::zeros(cells, CV_32SC1);
+  std::vector<cv::Point2f> support_px;
+  std::vector<float> support_z;
+  for (size_t i = 0; i < stereo_px.size(); ++i) {
+    // +0.5 takes a pixel centre to its cell; the support grid works in cell units.
+    const cv::Point2f q((stereo_px[i].x + 0.5f) / cell_px_, (stereo_px[i].y + 0.5f) / cell_px_);
+    const int cx = static_cast<int>(std::floor(q.x)), cy = static_cast<int>(std::floor(q.y));
+    if (cx < 0 || cy < 0 || cx >= cells.width || cy >= cells.height) continue;
+    depth_sum_.at<double>(cy, cx) += stereo_depth_m[i];
+    ++depth_count_.at<int>(cy, cx);
+    support_px.push_back(q);
+    support_z.push_back(stereo_depth_m[i]);
+  }
+  if (options_.max_support_disagreement > 0 && !support_px.empty()) {
+    support_depth_ =
+        NearestPointsMedianGrid(support_px, support_z, cells, 1, options_.support_count);
+  }
+}
+
+MotionPointStatus MotionStereoCheck::Check(const cv::Point2f& ref_px, double depth_m) const {
+  const int cx = static_cast<int>(std::floor((ref_px.x + 0.5) / cell_px_));
+  const int cy = static_cast<int>(std::floor((ref_px.y + 0.5) / cell_px_));
+  if (cx < 0 || cy < 0 || cx >= depth_count_.cols || cy >= depth_count_.rows)
+    return MotionPointStatus::kOutside;
+  const int n = depth_count_.at<int>(cy, cx);
+  if (n > 0) {
+    if (options_.fill_cell_px > 0) return MotionPointStatus::kStereoCovered;
+    const double stereo_m = depth_sum_.at<double>(cy, cx) / n;
+    if (options_.max_stereo_disagreement > 0 &&
+        std::abs(depth_m - stereo_m) > options_.max_stereo_disagreement * stereo_m)
+      return MotionPointStatus::kStereoDisagrees;
+  } else if (!support_depth_.empty()) {
+    const double support_m = support_depth_.at<float>(cy, cx);
+    if (std::abs(depth_m - support_m) > options_.max_support_disagreement * support_m)
+      return MotionPointStatus::kSupportDisagrees;
+  }
+  return MotionPointStatus::kFused;
+}
+
 }  // namespace reefmesh

@@ -146,4 +146,31 @@ MotionStereoPoints ComputeMotionStereo(const cv::Mat& ref_gray, const cv::Mat& r
                                        const cv::Matx33d& R, const cv::Vec3d& t, double min_depth_m,
                                        double max_depth_m, const MotionStereoOptions& options);
 
+// What the check against the reference pair's stereo dense points says of a motion-stereo point.
+enum class MotionPointStatus {
+  kFused,             // agrees (or nothing to check it against): fuse it
+  kOutside,           // its pixel lies outside the reference image
+  kStereoCovered,     // fill_cell_px: stereo has a depth in its cell, so it is not needed
+  kStereoDisagrees,   // farther than max_stereo_disagreement from its cell's stereo depth
+  kSupportDisagrees,  // no stereo depth in its cell; farther than max_support_disagreement from
+                      // the median of the support_count nearest stereo points
+};
+
+// The stereo dense points of a reference image, to check its motion-stereo points against:
+// `stereo_px` at the matching size (pixel centres as in MotionStereoPoints::ref_px), depths in
+// metres, `size` the matching size. Cells are fill_cell_px (or agreement_cell_px) square.
+class MotionStereoCheck {
+ public:
+  MotionStereoCheck(const std::vector<cv::Point2f>& stereo_px,
+                    const std::vector<float>& stereo_depth_m, cv::Size size,
+                    const MotionStereoOptions& options);
+  MotionPointStatus Check(const cv::Point2f& ref_px, double depth_m) const;
+
+ private:
+  MotionStereoOptions options_;
+  int cell_px_ = 1;
+  cv::Mat depth_sum_, depth_count_;  // per cell: stereo depth sum (CV_64F) and count (CV_32S)
+  cv::Mat support_depth_;            // per cell: median depth of the nearest stereo points
+};
+
 }  // namespace reefmesh

@@ -1010,39 +1010,24 @@ void MapBuilder::FuseMotionStereo() {
   if (ahead) partners.push_back(*ahead);
   if (behind && (o.both_neighbours || !ahead)) partners.push_back(*behind);
   if (partners.empty() && fallback) partners.push_back(*fallback);
-  // The stereo dense points' mean depth per cell of the reference image: a motion-stereo point
-  // where stereo has a depth must agree with it (a wrong match of either is then not fused), and
-  // with fill_cell_px it is not fused there at all.
+  // A motion-stereo point must agree with the reference's stereo dense points: a wrong match of
+  // either is then not fused.
   const cv::Size size = ref.motion_gray.size();
   const double sx = static_cast<double>(size.width) / rig_.image_size().width;
   const double sy = static_cast<double>(size.height) / rig_.image_size().height;
-  const int cell = o.fill_cell_px > 0 ? o.fill_cell_px : o.agreement_cell_px;
-  const cv::Size cells((size.width + cell - 1) / cell, (size.height + cell - 1) / cell);
-  cv::Mat depth_sum = cv::Mat::zeros(cells, CV_64FC1),
-          depth_count = cv::Mat::zeros(cells, CV_32SC1);
-  // Where no stereo point lies in a cell: the median depth of the nearest ones
-  // (max_support_disagreement), on a grid of the same cells.
-  cv::Mat support_depth;
+  std::vector<cv::Point2f> stereo_px;
+  std::vector<float> stereo_depth_m;
   if (!ref.dense_in_left.empty()) {
     const std::vector<cv::Point2d> px = rig_.ProjectLeft(
         std::vector<cv::Vec3d>(ref.dense_in_left.begin(), ref.dense_in_left.end()));
-    std::vector<cv::Point2f> support_px;
-    std::vector<float> support_z;
     for (size_t i = 0; i < px.size(); ++i) {
-      // Pixel centres scale as (u + 0.5) s - 0.5; +0.5 again rounds to the nearest pixel.
-      const int cx = static_cast<int>(std::floor((px[i].x + 0.5) * sx / cell));
-      const int cy = static_cast<int>(std::floor((px[i].y + 0.5) * sy / cell));
-      if (cx < 0 || cy < 0 || cx >= cells.width || cy >= cells.height) continue;
-      depth_sum.at<double>(cy, cx) += ref.dense_in_left[i][2];
-      ++depth_count.at<int>(cy, cx);
-      support_px.emplace_back(static_cast<float>((px[i].x + 0.5) * sx / cell),
-                              static_cast<float>((px[i].y + 0.5) * sy / cell));
-      support_z.push_back(ref.dense_in_left[i][2]);
-    }
-    if (o.max_support_disagreement > 0) {
-      support_depth = NearestPointsMedianGrid(support_px, support_z, cells, 1, o.support_count);
+      // Pixel centres scale as (u + 0.5) s - 0.5.
+      stereo_px.emplace_back(static_cast<float>((px[i].x + 0.5) * sx - 0.5),
+                             static_cast<float>((px[i].y + 0.5) * sy - 0.5));
+      stereo_depth_m.push_back(ref.dense_in_left[i][2]);
     }
   }
+  const MotionStereoCheck check(stereo_px, stereo_depth_m, size, o);
   const Eigen::Isometry3d world_from_ref = WorldFromCamFromParams(ref.cam_from_world);
   const StereoCalibration& c = rig_.calibration();
   MapSegment& segment = segments_.back();
@@ -1064,25 +1049,11 @@ void MapBuilder::FuseMotionStereo() {
     }
     for (size_t i = 0; i < m.points_in_ref.size(); ++i) {
       const cv::Vec3f& p = m.points_in_ref[i];
-      const int cx = static_cast<int>(std::floor((m.ref_px[i].x + 0.5) / cell));
-      const int cy = static_cast<int>(std::floor((m.ref_px[i].y + 0.5) / cell));
-      if (cx < 0 || cy < 0 || cx >= cells.width || cy >= cells.height) continue;
-      const int n = depth_count.at<int>(cy, cx);
-      if (n > 0) {
-        if (o.fill_cell_px > 0) continue;
-        const double stereo_depth_m = depth_sum.at<double>(cy, cx) / n;
-        if (o.max_stereo_disagreement > 0 &&
-            std::abs(p[2] - stereo_depth_m) > o.max_stereo_disagreement * stereo_depth_m) {
-          ++motion_disagreeing_;
-          continue;
-        }
-      } else if (!support_depth.empty()) {
-        const double support_m = support_depth.at<float>(cy, cx);
-        if (std::abs(p[2] - support_m) > o.max_support_disagreement * support_m) {
-          ++motion_disagreeing_;
-          continue;
-        }
-      }
+      const MotionPointStatus status = check.Check(m.ref_px[i], p[2]);
+      if (status == MotionPointStatus::kStereoDisagrees ||
+          status == MotionPointStatus::kSupportDisagrees)
+        ++motion_disagreeing_;
+      if (status != MotionPointStatus::kFused) continue;
       segment.surface->Add(world_from_ref * Eigen::Vector3d(p[0], p[1], p[2]), m.colors[i],
                            o.weight);
       ++motion_points_;

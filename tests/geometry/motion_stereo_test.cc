@@ -140,7 +140,7 @@ TEST(MotionStereoTest, TheLeftEdgeStripGetsPoints) {
 
 TEST(MotionStereoTest, ShortMotionOrDeepReliefIsSkippedWithAStatus) {
   const Plane plane;
-  // 5 cm at 2 m: 1.4 degrees, under the default 3.
+  // 5 cm at 2 m: 1.4 degrees, under the default 4.
   EXPECT_EQ(Match(MakeViews(plane, {0, 0.05, 0})).status, MotionStereoStatus::kShortBaseline);
   MotionStereoOptions few;
   few.max_disparities = 32;  // 1.5-2.5 m, widened by 30 %, need 96 disparities here
@@ -167,6 +167,54 @@ TEST(MotionStereoTest, BadOptionsAndInputsNameWhatIsWrong) {
   EXPECT_THROW(ComputeMotionStereo(v.ref, v.ref, v.other, kK, kNoDistortion, kSize,
                                    v.other_from_ref_r, v.other_from_ref_t, 2.5, 1.5, {}),
                InputError);
+}
+
+// Hand-made stereo points on a 64 x 32 matching size, 4 px cells: depth 2 m over the left half
+// (x < 32), 3 m on column 40; nothing right of it, where only the support check applies.
+TEST(MotionStereoCheckTest, PointsAgreeWithTheStereoDepthOfTheirCellOrOfTheNearestPoints) {
+  std::vector<cv::Point2f> px;
+  std::vector<float> depth_m;
+  for (int y = 1; y < 32; y += 4) {
+    for (int x = 1; x < 32; x += 4) {
+      px.emplace_back(static_cast<float>(x), static_cast<float>(y));
+      depth_m.push_back(2.0f);
+    }
+    px.emplace_back(40.0f, static_cast<float>(y));
+    depth_m.push_back(3.0f);
+  }
+  const cv::Size size(64, 32);
+  MotionStereoOptions o;
+  o.agreement_cell_px = 4;
+  o.max_stereo_disagreement = 0.03;
+  o.max_support_disagreement = 0.05;
+  o.support_count = 3;
+  const MotionStereoCheck check(px, depth_m, size, o);
+  // In a stereo cell: within 3 % of 2 m.
+  EXPECT_EQ(check.Check({9, 9}, 2.05), MotionPointStatus::kFused);
+  EXPECT_EQ(check.Check({9, 9}, 2.10), MotionPointStatus::kStereoDisagrees);
+  // No stereo point in the cell: the three nearest lie on column 40 (3 m), not in the left half.
+  EXPECT_EQ(check.Check({46, 13}, 3.10), MotionPointStatus::kFused);
+  EXPECT_EQ(check.Check({46, 13}, 3.20), MotionPointStatus::kSupportDisagrees);
+  EXPECT_EQ(check.Check({46, 13}, 2.00), MotionPointStatus::kSupportDisagrees);
+  EXPECT_EQ(check.Check({-3, 13}, 2.00), MotionPointStatus::kOutside);
+  EXPECT_EQ(check.Check({13, 40}, 2.00), MotionPointStatus::kOutside);
+  // fill_cell_px: a stereo cell is left to stereo; elsewhere the support check still applies.
+  MotionStereoOptions fill = o;
+  fill.fill_cell_px = 4;
+  const MotionStereoCheck fill_check(px, depth_m, size, fill);
+  EXPECT_EQ(fill_check.Check({9, 9}, 2.0), MotionPointStatus::kStereoCovered);
+  EXPECT_EQ(fill_check.Check({46, 13}, 2.0), MotionPointStatus::kSupportDisagrees);
+  // Both checks off: everything inside is fused.
+  MotionStereoOptions off = o;
+  off.max_stereo_disagreement = 0;
+  off.max_support_disagreement = 0;
+  const MotionStereoCheck off_check(px, depth_m, size, off);
+  EXPECT_EQ(off_check.Check({9, 9}, 2.5), MotionPointStatus::kFused);
+  EXPECT_EQ(off_check.Check({46, 13}, 2.0), MotionPointStatus::kFused);
+  // Without stereo points nothing can disagree.
+  const MotionStereoCheck none({}, {}, size, o);
+  EXPECT_EQ(none.Check({46, 13}, 9.0), MotionPointStatus::kFused);
+  EXPECT_THROW(MotionStereoCheck(px, {1.0f}, size, o), InputError);
 }
 
 }  // namespace
