@@ -1,16 +1,20 @@
 include(GoogleTest)
 set(REEFMESH_TEST_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
 
-# reefmesh_test(<name> SOURCES ... DEPS ...): one GoogleTest binary, its cases registered in CTest.
+# reefmesh_test(<name> SOURCES ... DEPS ... [TIMEOUT s]): one GoogleTest binary, its cases
+# registered in CTest (600 s each unless TIMEOUT says otherwise).
 function(reefmesh_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS" ${ARGN})
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 600)
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     REEFMESH_TEST_DATA_DIR="${REEFMESH_TEST_DATA_DIR}"
     REEFMESH_BINARY="$<TARGET_FILE:reefmesh>")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${ARG_TIMEOUT})
 endfunction()
 
 reefmesh_test(util_test SOURCES util/options_io_test.cc util/atomic_file_test.cc DEPS reefmesh_util)
@@ -102,3 +106,6 @@ add_dependencies(segments_cli_test reefmesh)
 # synth -> run -> eval on a clear dive: the map's accuracy goals end to end (map owner).
 reefmesh_test(run_eval_cli_test SOURCES cli/run_eval_cli_test.cc DEPS nlohmann_json::nlohmann_json)
 add_dependencies(run_eval_cli_test reefmesh)
+# The same on the 10 s 960x540 turbid dive of docs/map.md (renders for about 2 minutes).
+reefmesh_test(turbid_eval_cli_test SOURCES cli/turbid_eval_cli_test.cc DEPS nlohmann_json::nlohmann_json TIMEOUT 1200)
+add_dependencies(turbid_eval_cli_test reefmesh)
