@@ -14,7 +14,8 @@ function(reefmesh_test name)
   target_compile_definitions(${name} PRIVATE
     REEFMESH_TEST_DATA_DIR="${REEFMESH_TEST_DATA_DIR}"
     REEFMESH_BINARY="$<TARGET_FILE:reefmesh>")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${ARG_TIMEOUT})
+  # COST: ctest -j starts the costliest first; a fresh build has no timings, so the timeout says.
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${ARG_TIMEOUT} COST ${ARG_TIMEOUT})
 endfunction()
 
 reefmesh_test(util_test SOURCES util/options_io_test.cc util/atomic_file_test.cc DEPS reefmesh_util)
