@@ -256,6 +256,7 @@ MotionStereoCheck::MotionStereoCheck(const std::vector<cv::Point2f>& stereo_px,
                                      const MotionStereoOptions& options)
     : options_(options),
       cell_px_(options.fill_cell_px > 0 ? options.fill_cell_px : options.agreement_cell_px) {
+  options_.Check().WithPrefix("map.motion_stereo.").ThrowIfInvalid();
   if (stereo_px.size() != stereo_depth_m.size()) {
     throw InputError("motion stereo check: " + std::to_string(stereo_px.size()) + " pixels but " +
                      std::to_string(stereo_depth_m.size()) + " depths");

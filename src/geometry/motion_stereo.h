@@ -158,7 +158,8 @@ enum class MotionPointStatus {
 
 // The stereo dense points of a reference image, to check its motion-stereo points against:
 // `stereo_px` at the matching size (pixel centres as in MotionStereoPoints::ref_px), depths in
-// metres, `size` the matching size. Cells are fill_cell_px (or agreement_cell_px) square.
+// metres, `size` the matching size. Cells are fill_cell_px (or agreement_cell_px) square. Throws
+// InputError for options failing Check() or lists of different lengths.
 class MotionStereoCheck {
  public:
   MotionStereoCheck(const std::vector<cv::Point2f>& stereo_px,

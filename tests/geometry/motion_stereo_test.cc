@@ -215,6 +215,9 @@ TEST(MotionStereoCheckTest, PointsAgreeWithTheStereoDepthOfTheirCellOrOfTheNeare
   const MotionStereoCheck none({}, {}, size, o);
   EXPECT_EQ(none.Check({46, 13}, 9.0), MotionPointStatus::kFused);
   EXPECT_THROW(MotionStereoCheck(px, {1.0f}, size, o), InputError);
+  MotionStereoOptions no_cells = o;
+  no_cells.agreement_cell_px = 0;
+  EXPECT_THROW(MotionStereoCheck(px, depth_m, size, no_cells), InputError);
 }
 
 }  // namespace
