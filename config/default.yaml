@@ -491,6 +491,15 @@ select:
   motion_reference_frames: 30
   # ...and how many of them it needs before the cue judges (a shake early in a dive).
   motion_min_reference_frames: 5
+  # The cue starts judging once this many consecutive motions agree with their median within
+  # the jerk threshold, and the first pair waits for that: a dive that starts in a shake would
+  # otherwise make the shake its reference and take its first pair on a blurred instant (a slow
+  # sway agrees with itself over 5 frames, not over 8).
+  motion_settle_frames: 8
+  # After this many trackable frames without agreement the cue judges against the last motions
+  # anyway and the first pair is taken; 0: no wait (judging once motion_min_reference_frames
+  # motions are in).
+  motion_settle_max_frames: 30
   # A motion fit with fewer RANSAC inliers than this fraction of the tracked corners gives no
   # verdict: in turbid water corners on noise and drifting snow disagree and the fit is unsure.
   motion_min_inlier_fraction: 0.5

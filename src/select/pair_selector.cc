@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -73,6 +74,16 @@ double Median(std::vector<double> v) {
   return v[mid];
 }
 
+// Per-axis median of image motions.
+cv::Point2d MedianMotion(const std::deque<cv::Point2d>& motions) {
+  std::vector<double> xs, ys;
+  for (const cv::Point2d& m : motions) {
+    xs.push_back(m.x);
+    ys.push_back(m.y);
+  }
+  return {Median(xs), Median(ys)};
+}
+
 }  // namespace
 
 Status SelectOptions::Check() const {
@@ -97,6 +108,8 @@ Status SelectOptions::Check() const {
       CheckRange("max_motion_jerk_px_per_s", max_motion_jerk_px_per_s, -1.0, 100000.0),
       CheckRange("motion_reference_frames", motion_reference_frames, 2, 10000),
       CheckRange("motion_min_reference_frames", motion_min_reference_frames, 1, 10000),
+      CheckRange("motion_settle_frames", motion_settle_frames, 1, 10000),
+      CheckRange("motion_settle_max_frames", motion_settle_max_frames, 0, 100000),
       CheckRange("motion_min_inlier_fraction", motion_min_inlier_fraction, 0.0, 1.0),
       CheckRange("blur_guard_frames", blur_guard_frames, 0, 1000),
   });
@@ -119,6 +132,11 @@ Status SelectOptions::Check() const {
     return Status::Invalid(
         "motion_min_reference_frames = " + FormatValue(motion_min_reference_frames) +
         ": must be <= motion_reference_frames (" + FormatValue(motion_reference_frames) + ")");
+  }
+  if (motion_settle_frames > motion_reference_frames) {
+    return Status::Invalid("motion_settle_frames = " + FormatValue(motion_settle_frames) +
+                           ": must be <= motion_reference_frames (" +
+                           FormatValue(motion_reference_frames) + ")");
   }
   if (blur_guard_frames >= max_window_frames) {
     return Status::Invalid("blur_guard_frames = " + FormatValue(blur_guard_frames) +
@@ -288,16 +306,31 @@ bool PairSelector::UpdateMotion(const FrameObservation& obs) {
                                     static_cast<double>(obs.left_frame - motion_start_frame_);
     const double max_jerk_px = options_.max_motion_jerk_px_per_s * frame_interval_s;
     const std::optional<cv::Point2d> d = CentreMotion(motion_image_, obs.left_small, options_);
-    if (d && gap > 0 && frame_interval_s > 0) {
+    const size_t min_reference = static_cast<size_t>(options_.motion_min_reference_frames);
+    if (d && gap > 0 && frame_interval_s > 0 && !motion_settled_) {
+      // Settling: the last motions only, no verdict, until they agree with their median.
+      recent_motion_.push_back(*d / static_cast<double>(gap));
+      settle_frames_.push_back(motion_frame_);  // the motion starts there
+      const size_t settle = static_cast<size_t>(options_.motion_settle_frames);
+      while (recent_motion_.size() > settle) {
+        recent_motion_.pop_front();
+        settle_frames_.pop_front();
+      }
+      if (recent_motion_.size() == settle) {
+        const cv::Point2d reference = MedianMotion(recent_motion_);
+        motion_settled_ = std::all_of(
+            recent_motion_.begin(), recent_motion_.end(),
+            [&](const cv::Point2d& m) { return cv::norm(m - reference) <= max_jerk_px; });
+        if (!motion_settled_) settle_disagreed_ = true;
+        // After a shake, its last frame (where the agreeing motions start) was still moving: the
+        // blur guard keeps the first pair off it, as it would around a flagged frame.
+        settled_from_frame_ =
+            settle_frames_.front() + (settle_disagreed_ ? options_.blur_guard_frames + 1 : 0);
+      }
+    } else if (d && gap > 0 && frame_interval_s > 0) {
       const cv::Point2d v = *d / static_cast<double>(gap);
-      if (recent_motion_.size() >= static_cast<size_t>(options_.motion_min_reference_frames)) {
-        std::vector<double> xs, ys;
-        for (const cv::Point2d& m : recent_motion_) {
-          xs.push_back(m.x);
-          ys.push_back(m.y);
-        }
-        const cv::Point2d reference(Median(xs), Median(ys));
-        jerk = cv::norm(v - reference) > max_jerk_px;
+      if (recent_motion_.size() >= min_reference) {
+        jerk = cv::norm(v - MedianMotion(recent_motion_)) > max_jerk_px;
       }
       // A shake's motions stay out of the reference, lest a long one drag the median along,
       // unless they last half a reference: then the motion has changed for good (a turn), and
@@ -316,6 +349,10 @@ bool PairSelector::UpdateMotion(const FrameObservation& obs) {
         recent_motion_.pop_front();
       }
     }
+  }
+  if (!motion_settled_ && ++motion_frames_ >= options_.motion_settle_max_frames) {
+    motion_settled_ = true;  // no agreement in time: judge against the last motions anyway
+    settled_from_frame_ = obs.left_frame;
   }
   motion_image_ = obs.left_small.clone();
   motion_frame_ = obs.left_frame;
@@ -423,11 +460,15 @@ double PairSelector::EstimateOverlap() {
   return WarpedRectangleOverlap(reference_to_current, tracked_image_.size());
 }
 
-void PairSelector::ReseedFromBuffered(size_t index) {
-  if (!SeedTracker(buffer_[index].left_small)) return;
+size_t PairSelector::ReseedFromBuffered(size_t index, int64_t judge_from_frame) {
+  if (!SeedTracker(buffer_[index].left_small)) return index;
   for (size_t j = index + 1; j < buffer_.size(); ++j) {
-    if (buffer_[j].trackable && !TrackInto(buffer_[j].left_small)) return;
+    if (!buffer_[j].trackable) continue;
+    if (!TrackInto(buffer_[j].left_small)) return j;
+    // Lost as Push judges a live frame: the motion fit fails.
+    if (buffer_[j].left_frame >= judge_from_frame && EstimateOverlap() < 0) return j;
   }
+  return buffer_.size();
 }
 
 Selection PairSelector::Select(const Selection& candidate, double overlap, bool after_loss) {
@@ -445,19 +486,38 @@ Selection PairSelector::Select(const Selection& candidate, double overlap, bool 
   return s;
 }
 
-void PairSelector::TrackFrom(int64_t left_frame) {
+void PairSelector::TrackFrom(int64_t left_frame, bool judge_after_guard) {
   state_ = State::kTracking;
+  // A window's selection is decided when the window closes, and its buffered frames only carry
+  // the corners along, as before. A pending one is decided blur_guard_frames after its frame
+  // unless it waited for the motion cue (the first pair); the frames that came during that wait
+  // are judged as live ones, and a loss among them restarts at a buffered frame, as it would
+  // have live: the wait does not move the next pair.
+  const int64_t live_from = judge_after_guard ? left_frame + options_.blur_guard_frames + 1
+                                              : std::numeric_limits<int64_t>::max();
+  size_t lost_at = buffer_.size();
   for (size_t i = 0; i < buffer_.size(); ++i) {
     if (buffer_[i].left_frame == left_frame) {
-      ReseedFromBuffered(i);
+      lost_at = ReseedFromBuffered(i, live_from);
       break;
     }
   }
-  if (!tracker_active_) {
-    // Too little texture to track from it: the next good frame restarts.
+  if (lost_at < buffer_.size() || !tracker_active_) {
+    tracker_active_ = false;
+    // Too little texture to track from it, or lost in the buffered frames: the next good frame
+    // restarts.
     ++stats_.tracking_losses;
     state_ = State::kSelectNextGood;
     next_after_loss_ = true;
+    for (size_t j = lost_at; j < buffer_.size(); ++j) {
+      if (buffer_[j].good && buffer_[j].left_frame >= live_from) {
+        have_pending_ = true;
+        pending_ = buffer_[j].candidate;
+        pending_overlap_ = -1;
+        pending_after_loss_ = true;
+        break;
+      }
+    }
   }
 }
 
@@ -472,7 +532,7 @@ std::vector<Selection> PairSelector::CloseWindow() {
   }
   const Selection candidate = best_candidate_;
   out.push_back(Select(candidate, best_candidate_overlap_, false));
-  TrackFrom(candidate.left_frame);
+  TrackFrom(candidate.left_frame, /*judge_after_guard=*/false);
   return out;
 }
 
@@ -584,15 +644,32 @@ std::vector<Selection> PairSelector::Push(const FrameObservation& obs) {
   // Entered above or before: the next good frame is selected once blur_guard_frames more frames
   // have come without a blurred one (GuardBefore drops it otherwise).
   if (state_ == State::kSelectNextGood && out.empty()) {
-    if (!have_pending_ && good) {
+    // The first pair waits until the motion cue can tell a shake from the dive's motion.
+    const bool cue_off = options_.max_motion_jerk_px_per_s <= 0;
+    if (stats_.selected == 0 && !have_pending_ && motion_settled_ && !cue_off) {
+      // The first good frame of the agreeing motions, which may be some frames back.
+      for (const Buffered& b : buffer_) {
+        if (b.good && b.left_frame >= settled_from_frame_) {
+          have_pending_ = true;
+          pending_ = b.candidate;
+          pending_overlap_ = b.overlap;
+          pending_after_loss_ = false;
+          break;
+        }
+      }
+    }
+    if (!have_pending_ && good && (stats_.selected > 0 || motion_settled_ || cue_off)) {
       have_pending_ = true;
       pending_ = scores;
       pending_overlap_ = overlap;
       pending_after_loss_ = next_after_loss_ || (stats_.selected > 0 && overlap < 0);
     }
-    if (have_pending_ && obs.left_frame - pending_.left_frame >= options_.blur_guard_frames) {
-      out = SelectPending();
-    }
+  }
+  // A pending frame (this one's, or a buffered one after a selection lost tracking) is selected
+  // once blur_guard_frames frames have passed it without a blurred one.
+  while (state_ == State::kSelectNextGood && have_pending_ &&
+         obs.left_frame - pending_.left_frame >= options_.blur_guard_frames) {
+    for (const Selection& s : SelectPending()) out.push_back(s);
   }
   return out;
 }
@@ -602,13 +679,27 @@ std::vector<Selection> PairSelector::SelectPending() {
   have_pending_ = false;
   out.push_back(Select(pending_, pending_overlap_, pending_after_loss_));
   next_after_loss_ = false;
-  TrackFrom(pending_.left_frame);
+  TrackFrom(pending_.left_frame, /*judge_after_guard=*/true);
   return out;
 }
 
 std::vector<Selection> PairSelector::Finish() {
   std::vector<Selection> out;
-  if (state_ == State::kSelectNextGood && have_pending_) return SelectPending();
+  while (state_ == State::kSelectNextGood && have_pending_) {
+    for (const Selection& s : SelectPending()) out.push_back(s);
+  }
+  if (!out.empty()) return out;
+  if (stats_.selected == 0) {
+    // The stream ended while the first pair waited for the motion cue: its sharpest good frame
+    // still buffered.
+    const Buffered* best = nullptr;
+    for (const Buffered& b : buffer_) {
+      if (b.good && (!best || b.candidate.relative_sharpness > best->candidate.relative_sharpness))
+        best = &b;
+    }
+    if (best) out.push_back(Select(best->candidate, 1.0, false));
+    return out;
+  }
   if (state_ == State::kTracking && window_open_ && have_candidate_) {
     const Selection candidate = best_candidate_;
     out.push_back(Select(candidate, best_candidate_overlap_, false));

@@ -85,6 +85,15 @@ struct SelectOptions {
   int motion_reference_frames = 30;
   // ...and how many of them it needs before the cue judges (a shake early in a dive).
   int motion_min_reference_frames = 5;
+  // The cue starts judging once this many consecutive motions agree with their median within
+  // the jerk threshold, and the first pair waits for that: a dive that starts in a shake would
+  // otherwise make the shake its reference and take its first pair on a blurred instant (a slow
+  // sway agrees with itself over 5 frames, not over 8).
+  int motion_settle_frames = 8;
+  // After this many trackable frames without agreement the cue judges against the last motions
+  // anyway and the first pair is taken; 0: no wait (judging once motion_min_reference_frames
+  // motions are in).
+  int motion_settle_max_frames = 30;
   // A motion fit with fewer RANSAC inliers than this fraction of the tracked corners gives no
   // verdict: in turbid water corners on noise and drifting snow disagree and the fit is unsure.
   double motion_min_inlier_fraction = 0.5;
@@ -117,6 +126,8 @@ struct SelectOptions {
     v("max_motion_jerk_px_per_s", max_motion_jerk_px_per_s);
     v("motion_reference_frames", motion_reference_frames);
     v("motion_min_reference_frames", motion_min_reference_frames);
+    v("motion_settle_frames", motion_settle_frames);
+    v("motion_settle_max_frames", motion_settle_max_frames);
     v("motion_min_inlier_fraction", motion_min_inlier_fraction);
     v("blur_guard_frames", blur_guard_frames);
   }
@@ -225,12 +236,15 @@ class PairSelector {
   bool TrackInto(const cv::Mat& image);
   // Overlap of the reference with the last tracked image; negative when lost.
   double EstimateOverlap();
-  // Makes buffer_[index] the reference and tracks it through the later buffered frames.
-  void ReseedFromBuffered(size_t index);
+  // Makes buffer_[index] the reference and tracks it through the later buffered frames, judging
+  // those from judge_from_frame on as live frames; returns the index where tracking was lost
+  // (index itself when it cannot be seeded), else the size.
+  size_t ReseedFromBuffered(size_t index, int64_t judge_from_frame);
   Selection Select(const Selection& candidate, double overlap, bool after_loss);
   std::vector<Selection> CloseWindow();
-  // Tracks from the selected buffered frame on (a tracking loss when it has too few corners).
-  void TrackFrom(int64_t left_frame);
+  // Tracks from the selected buffered frame on (a tracking loss when it has too few corners);
+  // judge_after_guard for a pending selection, whose frames after its guard came while it waited.
+  void TrackFrom(int64_t left_frame, bool judge_after_guard);
   // Selects the pending next good frame and seeds the tracker on it.
   std::vector<Selection> SelectPending();
 
@@ -278,7 +292,13 @@ class PairSelector {
   int64_t motion_start_frame_ = 0;
   double motion_start_time_s_ = 0;
   std::deque<cv::Point2d> recent_motion_;  // the reference
-  std::deque<cv::Point2d> jerk_motion_;    // the current run of jerky motions
+  // The reference has settled (agreeing motions, or motion_settle_max_frames passed).
+  bool motion_settled_ = false;
+  int64_t motion_frames_ = 0;            // trackable frames fed to the cue
+  std::deque<int64_t> settle_frames_;    // while settling: the frame each recent motion starts at
+  bool settle_disagreed_ = false;        // some window of settle motions disagreed
+  int64_t settled_from_frame_ = 0;       // the first pair's earliest frame
+  std::deque<cv::Point2d> jerk_motion_;  // the current run of jerky motions
   bool have_blurred_ = false;
   int64_t last_blurred_frame_ = 0;
 

@@ -47,6 +47,12 @@ TEST(SelectOptions, DefaultsPassAndBadValuesAreNamed) {
   o.laplacian_ksize = 2;
   EXPECT_NE(CheckMessage(o).find("laplacian_ksize = 2"), std::string::npos);
   o = SelectOptions();
+  o.motion_settle_frames = 40;  // more than motion_reference_frames (30)
+  EXPECT_NE(CheckMessage(o).find("motion_settle_frames = 40"), std::string::npos);
+  o = SelectOptions();
+  o.motion_settle_max_frames = -1;
+  EXPECT_NE(CheckMessage(o).find("motion_settle_max_frames = -1"), std::string::npos);
+  o = SelectOptions();
   o.running_level_s = 0;
   EXPECT_NE(CheckMessage(o).find("running_level_s = 0"), std::string::npos);
   EXPECT_THROW(PairSelector{o}, InputError);
@@ -54,7 +60,7 @@ TEST(SelectOptions, DefaultsPassAndBadValuesAreNamed) {
 
 TEST(SelectOptions, VisitListsEveryKeyAndEnumByName) {
   const auto keys = OptionKeys(SelectOptions());
-  EXPECT_EQ(keys.size(), 24u);
+  EXPECT_EQ(keys.size(), 26u);
   const nlohmann::json j = OptionsToJson(SelectOptions());
   EXPECT_EQ(j["motion_model"], "similarity");
   EXPECT_EQ(EnumToString(FrameFlag::kFrozen), "frozen");
@@ -132,6 +138,7 @@ TEST(PairSelector, SlidingSequenceOverlapsNearTarget) {
   // 120 frames at 6 px/frame with ~96 px (16 frames) between selections: about 8 selections.
   EXPECT_GE(r.selections.size(), 6u);
   EXPECT_LE(r.selections.size(), 10u);
+  // The first frame: its motion agrees with the next ones' from the start.
   EXPECT_EQ(r.selections[0].left_frame, 0);
   ExpectOverlapsNearTarget(seq, r, o, 0.03);
   ExpectSelectionsRecent(r, o);
@@ -249,6 +256,76 @@ TEST(PairSelector, ShakeIsFlaggedByMotionAndNoFrameNearItIsSelected) {
   EXPECT_TRUE(std::any_of(
       r_off.selections.begin(), r_off.selections.end(),
       [&](const Selection& s) { return s.left_frame >= first && s.left_frame < first + count; }));
+}
+
+// A sway at the very start, before the cue has a reference (turbid seed 78's first 15 frames).
+SequenceSpec StartsInASway(int frames, int sway_frames) {
+  SequenceSpec spec = Spec(frames);
+  const double amplitude = 4.0 * sway_frames / M_PI;  // peak 4 px/frame
+  for (int f = 0; f < sway_frames; ++f) {
+    const double s = std::sin(M_PI * (f + 0.5) / sway_frames);
+    spec.shake_px[f] = {0.6 * amplitude * s * s, 0.8 * amplitude * s * s};
+  }
+  return spec;
+}
+
+// The first frame from which every frame-to-frame motion stays within the jerk threshold of the
+// dive's own motion: where the shake is over.
+int CalmFrom(const SequenceSpec& spec, const SelectOptions& o) {
+  const double max_jerk_px = o.max_motion_jerk_px_per_s / spec.fps;
+  const auto shake = [&](int f) {
+    const auto it = spec.shake_px.find(f);
+    return it == spec.shake_px.end() ? cv::Point2d() : it->second;
+  };
+  int calm = 0;
+  for (int f = 0; f + 1 < spec.frames; ++f) {
+    if (cv::norm(shake(f + 1) - shake(f)) > max_jerk_px) calm = f + 1;
+  }
+  return calm;
+}
+
+TEST(PairSelector, FirstPairWaitsUntilTheMotionCueHasSettled) {
+  const int sway = 14;
+  const SequenceSpec spec = StartsInASway(120, sway);
+  SlidingSequence seq(spec);
+  const SelectOptions o;
+  const int calm = CalmFrom(spec, o);
+  ASSERT_GT(calm, sway / 2);
+  ASSERT_LE(calm, sway);
+  const RunResult r = RunSelector(seq, o);
+  ASSERT_GE(r.selections.size(), 4u);
+  // Not on the sway's last jerky frame either, nor within the blur guard after it.
+  EXPECT_GT(r.selections[0].left_frame, calm + o.blur_guard_frames) << "first pair in the sway";
+  EXPECT_LE(r.selections[0].left_frame, sway + o.motion_settle_frames + o.blur_guard_frames);
+  for (const Selection& s : r.selections) EXPECT_GE(s.left_frame, calm) << s.left_frame;
+  ExpectSelectionsRecent(r, o);
+
+  // Judging as soon as 5 motions are in, the sway's own motions become the reference and the
+  // first pair lies in it.
+  SelectOptions no_wait = o;
+  no_wait.motion_settle_max_frames = 0;
+  const RunResult r_no_wait = RunSelector(seq, no_wait);
+  ASSERT_FALSE(r_no_wait.selections.empty());
+  EXPECT_LT(r_no_wait.selections[0].left_frame, calm);
+}
+
+TEST(PairSelector, FirstPairIsTakenWhenTheCueCannotSettle) {
+  // 30 agreeing motions cannot come within 10 frames: after motion_settle_max_frames trackable
+  // frames the cue judges anyway and the first pair is taken.
+  SlidingSequence seq(Spec(100));
+  SelectOptions o;
+  o.motion_settle_frames = 30;
+  o.motion_settle_max_frames = 10;
+  const RunResult r = RunSelector(seq, o);
+  ASSERT_FALSE(r.selections.empty());
+  EXPECT_EQ(r.selections[0].left_frame, 9);
+  ExpectOverlapsNearTarget(seq, r, o, 0.03);
+
+  // A stream that ends before the cue settles still gets its pair: its sharpest buffered frame.
+  SlidingSequence short_seq(Spec(6));
+  const RunResult r_short = RunSelector(short_seq, SelectOptions());
+  ASSERT_EQ(r_short.selections.size(), 1u);
+  EXPECT_EQ(r_short.selections[0].overlap_prev, 1.0);
 }
 
 TEST(PairSelector, BlackAndFrozenFramesAreNeverSelected) {
