@@ -427,5 +427,30 @@ TEST(PairSelector, RejectsBadObservations) {
   EXPECT_THROW(selector.Push(small), InputError);
 }
 
+TEST(PairSelector, WaitForTheCueDoesNotMoveTheNextPairs) {
+  // Tracking lost every few frames, as in turbid water (noise, and a tracker that needs 90 % of
+  // its corners): most pairs are "next good" frames after a loss. A first pair that waits longer
+  // for the cue (12 agreeing motions instead of 8) is decided later, with the losses after it
+  // among the buffered frames; they restart where they would have live, so every pair is the same.
+  SequenceSpec spec = StartsInASway(120, 14);
+  spec.noise_sigma = 15;
+  SlidingSequence seq(spec);
+  SelectOptions o;
+  o.min_tracked_points = o.max_track_points * 9 / 10;
+  SelectOptions longer = o;
+  longer.motion_settle_frames = 12;
+  const RunResult r = RunSelector(seq, o);
+  const RunResult r_longer = RunSelector(seq, longer);
+  ASSERT_GE(r.stats.tracking_losses, 10);
+  ASSERT_GE(r.selections.size(), 10u);
+  ASSERT_EQ(r_longer.selections.size(), r.selections.size());
+  EXPECT_GT(r_longer.decided_at[0], r.decided_at[0]);
+  // The second pair was buffered when the first was decided, and is selected at once.
+  EXPECT_EQ(r_longer.decided_at[1], r_longer.decided_at[0]);
+  for (size_t i = 0; i < r.selections.size(); ++i) {
+    EXPECT_EQ(r_longer.selections[i].left_frame, r.selections[i].left_frame) << i;
+  }
+}
+
 }  // namespace
 }  // namespace reefmesh
