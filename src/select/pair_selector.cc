@@ -306,47 +306,48 @@ bool PairSelector::UpdateMotion(const FrameObservation& obs) {
                                     static_cast<double>(obs.left_frame - motion_start_frame_);
     const double max_jerk_px = options_.max_motion_jerk_px_per_s * frame_interval_s;
     const std::optional<cv::Point2d> d = CentreMotion(motion_image_, obs.left_small, options_);
-    const size_t min_reference = static_cast<size_t>(options_.motion_min_reference_frames);
-    if (d && gap > 0 && frame_interval_s > 0 && !motion_settled_) {
-      // Settling: the last motions only, no verdict, until they agree with their median.
-      recent_motion_.push_back(*d / static_cast<double>(gap));
-      settle_frames_.push_back(motion_frame_);  // the motion starts there
-      const size_t settle = static_cast<size_t>(options_.motion_settle_frames);
-      while (recent_motion_.size() > settle) {
-        recent_motion_.pop_front();
-        settle_frames_.pop_front();
-      }
-      if (recent_motion_.size() == settle) {
-        const cv::Point2d reference = MedianMotion(recent_motion_);
-        motion_settled_ = std::all_of(
-            recent_motion_.begin(), recent_motion_.end(),
-            [&](const cv::Point2d& m) { return cv::norm(m - reference) <= max_jerk_px; });
-        if (!motion_settled_) settle_disagreed_ = true;
-        // After a shake, its last frame (where the agreeing motions start) was still moving: the
-        // blur guard keeps the first pair off it, as it would around a flagged frame.
-        settled_from_frame_ =
-            settle_frames_.front() + (settle_disagreed_ ? options_.blur_guard_frames + 1 : 0);
-      }
-    } else if (d && gap > 0 && frame_interval_s > 0) {
+    if (d && gap > 0 && frame_interval_s > 0) {
       const cv::Point2d v = *d / static_cast<double>(gap);
-      if (recent_motion_.size() >= min_reference) {
-        jerk = cv::norm(v - MedianMotion(recent_motion_)) > max_jerk_px;
-      }
-      // A shake's motions stay out of the reference, lest a long one drag the median along,
-      // unless they last half a reference: then the motion has changed for good (a turn), and
-      // they become the reference.
-      if (jerk) {
-        jerk_motion_.push_back(v);
-        if (2 * jerk_motion_.size() >= static_cast<size_t>(options_.motion_reference_frames)) {
-          recent_motion_ = std::move(jerk_motion_);
-          jerk_motion_.clear();
+      if (!motion_settled_) {
+        // Settling: the last motions only, no verdict, until they agree with their median.
+        recent_motion_.push_back(v);
+        settle_frames_.push_back(motion_frame_);  // the motion starts there
+        const size_t settle = static_cast<size_t>(options_.motion_settle_frames);
+        while (recent_motion_.size() > settle) {
+          recent_motion_.pop_front();
+          settle_frames_.pop_front();
+        }
+        if (recent_motion_.size() == settle) {
+          const cv::Point2d reference = MedianMotion(recent_motion_);
+          motion_settled_ = std::all_of(
+              recent_motion_.begin(), recent_motion_.end(),
+              [&](const cv::Point2d& m) { return cv::norm(m - reference) <= max_jerk_px; });
+          if (!motion_settled_) settle_disagreed_ = true;
+          // After a shake, its last frame (where the agreeing motions start) was still moving:
+          // the blur guard keeps the first pair off it, as it would around a flagged frame.
+          settled_from_frame_ =
+              settle_frames_.front() + (settle_disagreed_ ? options_.blur_guard_frames + 1 : 0);
         }
       } else {
-        jerk_motion_.clear();
-        recent_motion_.push_back(v);
-      }
-      while (static_cast<int>(recent_motion_.size()) > options_.motion_reference_frames) {
-        recent_motion_.pop_front();
+        if (recent_motion_.size() >= static_cast<size_t>(options_.motion_min_reference_frames)) {
+          jerk = cv::norm(v - MedianMotion(recent_motion_)) > max_jerk_px;
+        }
+        // A shake's motions stay out of the reference, lest a long one drag the median along,
+        // unless they last half a reference: then the motion has changed for good (a turn), and
+        // they become the reference.
+        if (jerk) {
+          jerk_motion_.push_back(v);
+          if (2 * jerk_motion_.size() >= static_cast<size_t>(options_.motion_reference_frames)) {
+            recent_motion_ = std::move(jerk_motion_);
+            jerk_motion_.clear();
+          }
+        } else {
+          jerk_motion_.clear();
+          recent_motion_.push_back(v);
+        }
+        while (static_cast<int>(recent_motion_.size()) > options_.motion_reference_frames) {
+          recent_motion_.pop_front();
+        }
       }
     }
   }
@@ -511,10 +512,7 @@ void PairSelector::TrackFrom(int64_t left_frame, bool judge_after_guard) {
     next_after_loss_ = true;
     for (size_t j = lost_at; j < buffer_.size(); ++j) {
       if (buffer_[j].good && buffer_[j].left_frame >= live_from) {
-        have_pending_ = true;
-        pending_ = buffer_[j].candidate;
-        pending_overlap_ = -1;
-        pending_after_loss_ = true;
+        SetPending(buffer_[j].candidate, -1, /*after_loss=*/true);
         break;
       }
     }
@@ -650,19 +648,13 @@ std::vector<Selection> PairSelector::Push(const FrameObservation& obs) {
       // The first good frame of the agreeing motions, which may be some frames back.
       for (const Buffered& b : buffer_) {
         if (b.good && b.left_frame >= settled_from_frame_) {
-          have_pending_ = true;
-          pending_ = b.candidate;
-          pending_overlap_ = b.overlap;
-          pending_after_loss_ = false;
+          SetPending(b.candidate, b.overlap, /*after_loss=*/false);
           break;
         }
       }
     }
     if (!have_pending_ && good && (stats_.selected > 0 || motion_settled_ || cue_off)) {
-      have_pending_ = true;
-      pending_ = scores;
-      pending_overlap_ = overlap;
-      pending_after_loss_ = next_after_loss_ || (stats_.selected > 0 && overlap < 0);
+      SetPending(scores, overlap, next_after_loss_ || (stats_.selected > 0 && overlap < 0));
     }
   }
   // A pending frame (this one's, or a buffered one after a selection lost tracking) is selected
@@ -672,6 +664,13 @@ std::vector<Selection> PairSelector::Push(const FrameObservation& obs) {
     for (const Selection& s : SelectPending()) out.push_back(s);
   }
   return out;
+}
+
+void PairSelector::SetPending(const Selection& candidate, double overlap, bool after_loss) {
+  have_pending_ = true;
+  pending_ = candidate;
+  pending_overlap_ = overlap;
+  pending_after_loss_ = after_loss;
 }
 
 std::vector<Selection> PairSelector::SelectPending() {

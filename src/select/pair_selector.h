@@ -245,6 +245,8 @@ class PairSelector {
   // Tracks from the selected buffered frame on (a tracking loss when it has too few corners);
   // judge_after_guard for a pending selection, whose frames after its guard came while it waited.
   void TrackFrom(int64_t left_frame, bool judge_after_guard);
+  // Makes candidate the next good frame to select once its guard has passed.
+  void SetPending(const Selection& candidate, double overlap, bool after_loss);
   // Selects the pending next good frame and seeds the tracker on it.
   std::vector<Selection> SelectPending();
 
