@@ -23,7 +23,8 @@ DiveSource::DiveSource(const std::vector<std::string>& left_chapters,
   const VideoInfo& l = left_->info();
   const VideoInfo& r = right_->info();
   const auto size_text = [](int w, int h) { return std::to_string(w) + "x" + std::to_string(h); };
-  for (const auto& [info, name] : {std::pair{&l, left_chapters.front()}, {&r, right_chapters.front()}}) {
+  for (const auto& [info, name] :
+       {std::pair{&l, left_chapters.front()}, {&r, right_chapters.front()}}) {
     if (info->width != calibration.image_width || info->height != calibration.image_height) {
       throw InputError(name + ": video is " + size_text(info->width, info->height) +
                        " but the calibration is for " +
@@ -55,8 +56,8 @@ double DiveSource::span_duration_s() const {
 }
 
 bool DiveSource::DecodeOne() {
-  VideoFrame left;
-  if (!left_->Read(&left)) return false;
+  DecodedFrame left;
+  if (!left_->ReadDecoded(&left, &left_bgr_)) return false;
   if (left.time_s >= span_.end_s - kSeekTimeTolerance_s) return false;  // the segment's end
   ++frames_decoded_;
   decoded_time_s_ = left.time_s;
@@ -66,33 +67,32 @@ bool DiveSource::DecodeOne() {
   // Advance the right stream to the frame that shows this instant (frames before it are skipped;
   // a right stream that starts later leaves early left frames without a partner).
   while (!right_valid_ || right_frame_.index < want_right) {
-    // Read() decodes into the Mat it is given: a frame still shared with the buffer is left to
-    // it, so that no buffered frame is overwritten and none is copied.
-    if (right_frame_.image.u && right_frame_.image.u->refcount > 1) right_frame_.image = cv::Mat();
-    if (!right_->Read(&right_frame_)) break;
+    if (!right_->ReadDecoded(&right_frame_, &right_bgr_)) break;
     right_valid_ = true;
   }
   if (!right_valid_ || right_frame_.index < want_right) return false;  // right stream ended
   if (right_frame_.index != want_right) return true;  // no partner yet (negative time): skip
 
-  BufferedFrame f{left.index, right_frame_.index, left.time_s, std::move(left.image),
-                  right_frame_.image};
+  BufferedFrame f{left.index, right_frame_.index, left.time_s, std::move(left.picture),
+                  right_frame_.picture};
   FrameObservation obs;
   obs.left_frame = f.left_frame;
   obs.time_s = f.time_s;
-  obs.left_small = PrepareAnalysisImage(f.left, select_options_);
-  obs.right_small = PrepareAnalysisImage(f.right, select_options_);
+  obs.left_small = PrepareAnalysisImage(left_bgr_, select_options_);
+  obs.right_small = PrepareAnalysisImage(right_bgr_, select_options_);
   buffer_.push_back(std::move(f));
   // The selector never decides on a frame older than max_window_frames: keep one more.
-  while (static_cast<int>(buffer_.size()) > select_options_.max_window_frames + 1) buffer_.pop_front();
+  while (static_cast<int>(buffer_.size()) > select_options_.max_window_frames + 1)
+    buffer_.pop_front();
   Emit(selector_.Push(obs));
   return true;
 }
 
 void DiveSource::Emit(const std::vector<Selection>& selections) {
   for (const Selection& s : selections) {
-    const auto it = std::find_if(buffer_.begin(), buffer_.end(),
-                                 [&](const BufferedFrame& f) { return f.left_frame == s.left_frame; });
+    const auto it = std::find_if(buffer_.begin(), buffer_.end(), [&](const BufferedFrame& f) {
+      return f.left_frame == s.left_frame;
+    });
     if (it == buffer_.end()) {
       throw ProcessingError("pair selector chose left frame " + std::to_string(s.left_frame) +
                             " outside its window of " +
@@ -104,8 +104,8 @@ void DiveSource::Emit(const std::vector<Selection>& selections) {
     item.right_frame = it->right_frame;
     item.left_time_s = it->time_s;
     item.selection = s;
-    item.left = it->left;
-    item.right = it->right;
+    item.left = it->left.ToBgr();
+    item.right = it->right.ToBgr();
     ready_.push_back(std::move(item));
   }
 }

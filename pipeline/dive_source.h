@@ -7,11 +7,10 @@
 #include <cstdint>
 #include <deque>
 #include <memory>
+#include <opencv2/core/mat.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <opencv2/core/mat.hpp>
 
 #include "io/calibration.h"
 #include "io/video_reader.h"
@@ -62,7 +61,7 @@ class DiveSource {
   struct BufferedFrame {
     int64_t left_frame = 0, right_frame = 0;
     double time_s = 0;
-    cv::Mat left, right;
+    DecodedPicture left, right;  // converted to BGR again when selected
   };
   bool DecodeOne();  // false at the end of either stream
   void Emit(const std::vector<Selection>& selections);
@@ -73,9 +72,13 @@ class DiveSource {
   SyncResult sync_;
   SelectOptions select_options_;
   PairSelector selector_;
-  std::deque<BufferedFrame> buffer_;   // last frames, enough to serve any selection
-  std::deque<StereoPairItem> ready_;   // selected, not yet handed out
-  VideoFrame right_frame_;             // last right frame read
+  std::deque<BufferedFrame> buffer_;  // last frames, enough to serve any selection
+  std::deque<StereoPairItem> ready_;  // selected, not yet handed out
+  DecodedFrame right_frame_;          // last right frame read
+  // BGR of the last left and right frames read, for the selector's analysis only (buffered
+  // frames stay decoded; the analysis grey must come from BGR: the luma plane differs from it
+  // by about a level, enough to move turbid dives' pairs, docs/run.md).
+  cv::Mat left_bgr_, right_bgr_;
   bool right_valid_ = false, finished_ = false;
   int64_t next_pair_index_ = 0;
   int64_t frames_decoded_ = 0;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <new>
 #include <optional>
 #include <sstream>
 
@@ -56,6 +57,30 @@ using FormatPtr = std::unique_ptr<AVFormatContext, FormatDeleter>;
 using CodecPtr = std::unique_ptr<AVCodecContext, CodecDeleter>;
 using PacketPtr = std::unique_ptr<AVPacket, PacketDeleter>;
 using FramePtr = std::unique_ptr<AVFrame, FrameDeleter>;
+
+// Decoded frames to BGR8, with the same flags everywhere so that VideoReader::Read and
+// DecodedPicture::ToBgr give the same pixels.
+void ConvertToBgr(const AVFrame* f, std::unique_ptr<SwsContext, SwsDeleter>* sws, cv::Mat* out) {
+  sws->reset(sws_getCachedContext(sws->release(), f->width, f->height,
+                                  static_cast<AVPixelFormat>(f->format), f->width, f->height,
+                                  AV_PIX_FMT_BGR24, SWS_BILINEAR, nullptr, nullptr, nullptr));
+  if (!*sws) throw ProcessingError("cannot convert decoded frames to BGR");
+  out->create(f->height, f->width, CV_8UC3);
+  uint8_t* dst[4] = {out->data, nullptr, nullptr, nullptr};
+  int dst_stride[4] = {static_cast<int>(out->step[0]), 0, 0, 0};
+  sws_scale(sws->get(), f->data, f->linesize, 0, f->height, dst, dst_stride);
+}
+
+// Moves the decoder's frame into a shared, immutable picture.
+DecodedPicture TakePicture(AVFrame* decoded) {
+  AVFrame* f = av_frame_alloc();
+  if (f == nullptr) throw std::bad_alloc();
+  av_frame_move_ref(f, decoded);
+  return DecodedPicture(std::shared_ptr<const AVFrame>(f, [](const AVFrame* p) {
+    AVFrame* q = const_cast<AVFrame*>(p);
+    av_frame_free(&q);
+  }));
+}
 
 // Opens a media file and reads its stream headers; InputError naming the file otherwise.
 FormatPtr OpenMedia(const std::string& path) {
@@ -212,7 +237,7 @@ struct VideoReader::Impl {
   // until the chapter ends.
   bool index_from_pts = false;
   int64_t chapter_first_index = 0;
-  std::optional<VideoFrame> pending;  // the frame a seek stopped at, returned by the next Read
+  std::optional<DecodedFrame> pending;  // the frame a seek stopped at, returned by the next Read
 
   void OpenChapter(size_t k) {
     format = OpenMedia(paths[k]);
@@ -245,17 +270,6 @@ struct VideoReader::Impl {
     next_index = 0;
     index_from_pts = false;
     pending.reset();
-  }
-
-  void ToBgr(const AVFrame* f, cv::Mat* out) {
-    sws.reset(sws_getCachedContext(sws.release(), f->width, f->height,
-                                   static_cast<AVPixelFormat>(f->format), f->width, f->height,
-                                   AV_PIX_FMT_BGR24, SWS_BILINEAR, nullptr, nullptr, nullptr));
-    if (!sws) throw ProcessingError("cannot convert decoded frames to BGR");
-    out->create(f->height, f->width, CV_8UC3);
-    uint8_t* dst[4] = {out->data, nullptr, nullptr, nullptr};
-    int dst_stride[4] = {static_cast<int>(out->step[0]), 0, 0, 0};
-    sws_scale(sws.get(), f->data, f->linesize, 0, f->height, dst, dst_stride);
   }
 
   // Decodes the next frame into `frame` (the caller converts and unrefs it); false at the end.
@@ -329,13 +343,27 @@ struct VideoReader::Impl {
 
   bool Read(VideoFrame* out) {
     if (pending) {
-      *out = std::move(*pending);
+      out->index = pending->index;
+      out->time_s = pending->time_s;
+      ConvertToBgr(pending->picture.av_frame(), &sws, &out->image);
       pending.reset();
       return true;
     }
     if (!DecodeNext(&out->index, &out->time_s)) return false;
-    ToBgr(frame.get(), &out->image);
+    ConvertToBgr(frame.get(), &sws, &out->image);
     av_frame_unref(frame.get());
+    return true;
+  }
+
+  bool ReadDecoded(DecodedFrame* out, cv::Mat* bgr) {
+    if (pending) {
+      *out = std::move(*pending);
+      pending.reset();
+    } else {
+      if (!DecodeNext(&out->index, &out->time_s)) return false;
+      out->picture = TakePicture(frame.get());
+    }
+    if (bgr != nullptr) ConvertToBgr(out->picture.av_frame(), &sws, bgr);
     return true;
   }
 
@@ -417,12 +445,7 @@ struct VideoReader::Impl {
     double time_s = 0;
     while (DecodeNext(&index, &time_s)) {
       if (time_s >= start_s - kSeekTimeTolerance_s) {
-        VideoFrame f;
-        f.index = index;
-        f.time_s = time_s;
-        ToBgr(frame.get(), &f.image);
-        av_frame_unref(frame.get());
-        pending = std::move(f);
+        pending = DecodedFrame{index, time_s, TakePicture(frame.get())};
         break;
       }
       av_frame_unref(frame.get());
@@ -487,6 +510,22 @@ VideoReader::~VideoReader() = default;
 const VideoInfo& VideoReader::info() const { return impl_->info; }
 
 bool VideoReader::Read(VideoFrame* frame) { return impl_->Read(frame); }
+
+bool VideoReader::ReadDecoded(DecodedFrame* frame, cv::Mat* bgr) {
+  return impl_->ReadDecoded(frame, bgr);
+}
+
+int DecodedPicture::width() const { return frame_ ? frame_->width : 0; }
+
+int DecodedPicture::height() const { return frame_ ? frame_->height : 0; }
+
+cv::Mat DecodedPicture::ToBgr() const {
+  if (!frame_) return {};
+  std::unique_ptr<SwsContext, SwsDeleter> sws;
+  cv::Mat bgr;
+  ConvertToBgr(frame_.get(), &sws, &bgr);
+  return bgr;
+}
 
 SeekMethod VideoReader::Seek(double start_s) { return impl_->Seek(start_s); }
 

@@ -17,6 +17,8 @@
 #include "util/check.h"
 #include "util/status.h"
 
+struct AVFrame;  // FFmpeg's, kept out of this header
+
 namespace reefmesh {
 
 // Upper bound of decode_threads: the machines this runs on have few cores.
@@ -76,6 +78,31 @@ struct VideoFrame {
   cv::Mat image;
 };
 
+// A decoded picture kept in the decoder's own pixel format (shared, immutable): a whole-dive run
+// buffers the last frames for the pair selector, and YUV 4:2:0 frames take half the memory of
+// BGR ones.
+class DecodedPicture {
+ public:
+  DecodedPicture() = default;
+  explicit DecodedPicture(std::shared_ptr<const AVFrame> frame) : frame_(std::move(frame)) {}
+  bool empty() const { return frame_ == nullptr; }
+  int width() const;
+  int height() const;
+  // BGR8: the same pixels VideoReader::Read gives. Empty for an empty picture.
+  cv::Mat ToBgr() const;
+  const AVFrame* av_frame() const { return frame_.get(); }
+
+ private:
+  std::shared_ptr<const AVFrame> frame_;
+};
+
+// One decoded frame as it came out of the decoder (see DecodedPicture).
+struct DecodedFrame {
+  int64_t index = 0;
+  double time_s = 0;
+  DecodedPicture picture;
+};
+
 class VideoReader {  // one logical stream over GoPro-style chapter files joined in order
  public:
   // Opens every chapter once to check it. Throws InputError naming the file: missing, zero-byte,
@@ -93,6 +120,9 @@ class VideoReader {  // one logical stream over GoPro-style chapter files joined
   // start of the first chapter (chapter k's PTS offset by the durations of chapters < k, a
   // chapter's duration being its last frame's PTS plus that frame's duration).
   bool Read(VideoFrame* frame);
+  // The same frame as Read(), kept as decoded (DecodedPicture::ToBgr converts it later); with
+  // `bgr`, also its BGR pixels, as Read() gives them.
+  bool ReadDecoded(DecodedFrame* frame, cv::Mat* bgr = nullptr);
 
   // Positions the stream so that the next Read() returns the first frame whose time_s is at
   // least start_s - kSeekTimeTolerance_s, with the index and time_s that sequential decoding from

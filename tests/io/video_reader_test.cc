@@ -4,6 +4,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "../sync/test_media.h"
@@ -67,6 +69,58 @@ TEST_F(VideoReaderTest, DecodesConstantRateFileInPresentationOrder) {
       EXPECT_LT(cv::PSNR(decoded[i].image, frames_[i - 1]), 25.0) << "frame " << i;
     }
   }
+}
+
+// Decoded pictures stay in the decoder's format until asked: their BGR must be Read()'s to the
+// bit, in video-range MPEG-4 (yuv420p) and full-range Motion JPEG (yuvj420p), after a seek too,
+// and a picture must outlive its reader.
+TEST_F(VideoReaderTest, DecodedPicturesGiveTheSamePixelsAsRead) {
+  std::vector<cv::Mat> tinted;  // colours, so that the chroma planes matter
+  for (const cv::Mat& f : frames_) {
+    cv::Mat t;
+    f.convertTo(t, CV_8UC3);
+    cv::multiply(t, cv::Scalar(0.5, 0.8, 1.0), t);
+    cv::add(t, cv::Scalar(40, 10, 0), t);
+    tinted.push_back(t);
+  }
+  for (const bool full_range : {false, true}) {
+    SCOPED_TRACE(full_range ? "full-range MJPEG" : "video-range MPEG-4");
+    TestVideoSpec spec;
+    spec.full_range_mjpeg = full_range;
+    const std::string path = Path(full_range ? "full.mkv" : "video.mp4");
+    WriteTestVideo(path, tinted, spec);
+    std::vector<DecodedPicture> kept;
+    std::vector<cv::Mat> kept_bgr;
+    for (const double start_s : {0.0, 13 / 30.0}) {
+      VideoReader a({path}), b({path});
+      a.Seek(start_s);
+      b.Seek(start_s);
+      VideoFrame f;
+      DecodedFrame d;
+      int n = 0;
+      cv::Mat bgr;
+      while (a.Read(&f)) {
+        ASSERT_TRUE(n % 2 == 0 ? b.ReadDecoded(&d) : b.ReadDecoded(&d, &bgr));
+        EXPECT_EQ(d.index, f.index);
+        EXPECT_EQ(d.time_s, f.time_s);
+        EXPECT_EQ(d.picture.width(), kWidth);
+        EXPECT_EQ(d.picture.height(), kHeight);
+        EXPECT_EQ(cv::norm(d.picture.ToBgr(), f.image, cv::NORM_INF), 0.0) << f.index;
+        if (n % 2 == 1) EXPECT_EQ(cv::norm(bgr, f.image, cv::NORM_INF), 0.0) << f.index;
+        if (n++ % 10 == 0) {
+          kept.push_back(d.picture);
+          kept_bgr.push_back(f.image.clone());
+        }
+      }
+      EXPECT_FALSE(b.ReadDecoded(&d));
+      EXPECT_GE(n, kFrames / 2);
+    }
+    for (size_t i = 0; i < kept.size(); ++i) {  // the readers are gone
+      EXPECT_EQ(cv::norm(kept[i].ToBgr(), kept_bgr[i], cv::NORM_INF), 0.0) << i;
+    }
+  }
+  EXPECT_TRUE(DecodedPicture().empty());
+  EXPECT_TRUE(DecodedPicture().ToBgr().empty());
 }
 
 TEST_F(VideoReaderTest, VariableFrameRateTimesFollowPts) {

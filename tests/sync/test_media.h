@@ -31,6 +31,9 @@ struct TestVideoSpec {
   bool faststart = false;
   std::vector<float> audio;  // mono samples; empty for no audio track
   int audio_rate = 16000;
+  // Motion JPEG in full-range YUV (yuvj420p, as many cameras record) instead of MPEG-4 in
+  // video-range yuv420p; use a container that holds it (.mkv, .avi).
+  bool full_range_mjpeg = false;
 };
 
 inline void Check(int rc, const char* what) {
@@ -45,16 +48,18 @@ inline void WriteTestVideo(const std::string& path, const std::vector<cv::Mat>& 
   const bool vfr = !spec.pts_ms.empty();
   const AVRational video_tb = vfr ? AVRational{1, 1000} : AVRational{1, spec.fps};
 
-  const AVCodec* vcodec = avcodec_find_encoder(AV_CODEC_ID_MPEG4);
+  const AVPixelFormat pix_fmt = spec.full_range_mjpeg ? AV_PIX_FMT_YUVJ420P : AV_PIX_FMT_YUV420P;
+  const AVCodec* vcodec =
+      avcodec_find_encoder(spec.full_range_mjpeg ? AV_CODEC_ID_MJPEG : AV_CODEC_ID_MPEG4);
   AVStream* vs = avformat_new_stream(out, nullptr);
   AVCodecContext* venc = avcodec_alloc_context3(vcodec);
   venc->width = frames[0].cols;
   venc->height = frames[0].rows;
-  venc->pix_fmt = AV_PIX_FMT_YUV420P;
+  venc->pix_fmt = pix_fmt;
   venc->time_base = video_tb;
   venc->framerate = AVRational{spec.fps, 1};
   venc->gop_size = spec.gop_frames;
-  venc->max_b_frames = spec.max_b_frames;
+  venc->max_b_frames = spec.full_range_mjpeg ? 0 : spec.max_b_frames;
   venc->flags |= AV_CODEC_FLAG_QSCALE;
   venc->global_quality = FF_QP2LAMBDA * spec.quality;
   venc->thread_count = 1;
@@ -96,13 +101,12 @@ inline void WriteTestVideo(const std::string& path, const std::vector<cv::Mat>& 
     }
   };
   AVFrame* frame = av_frame_alloc();
-  frame->format = AV_PIX_FMT_YUV420P;
+  frame->format = pix_fmt;
   frame->width = venc->width;
   frame->height = venc->height;
   Check(av_frame_get_buffer(frame, 0), "frame buffer");
-  SwsContext* sws =
-      sws_getContext(venc->width, venc->height, AV_PIX_FMT_BGR24, venc->width, venc->height,
-                     AV_PIX_FMT_YUV420P, SWS_BILINEAR, nullptr, nullptr, nullptr);
+  SwsContext* sws = sws_getContext(venc->width, venc->height, AV_PIX_FMT_BGR24, venc->width,
+                                   venc->height, pix_fmt, SWS_BILINEAR, nullptr, nullptr, nullptr);
   for (size_t i = 0; i < frames.size(); ++i) {
     Check(av_frame_make_writable(frame), "writable");
     const uint8_t* src[1] = {frames[i].data};
