@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 #include <sys/resource.h>
 #include <tbb/flow_graph.h>
+#include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -13,6 +14,7 @@
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -369,6 +371,11 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   bool interrupted = false;
 
   tbb::task_arena arena(threads);
+  // The map's per-pair work that may run in parallel (a segment end's motion stereo), on this
+  // run's threads.
+  map.set_parallel_for([&arena](int n, const std::function<void(int)>& body) {
+    arena.execute([&] { tbb::parallel_for(0, n, [&](int i) { body(i); }); });
+  });
   arena.execute([&] {
     tbb::flow::graph g;
     tbb::flow::input_node<StereoPairItem> input(g, [&](tbb::flow_control& fc) -> StereoPairItem {

@@ -892,6 +892,17 @@ void MapBuilder::Adjust() {
   }
 }
 
+namespace {
+
+// Whether a window pair takes part in motion stereo at all.
+bool HasMotionStereo(const MotionStereoOptions& o, const cv::Mat& motion_gray, double min_depth_m,
+                     double max_depth_m) {
+  return o.enabled && o.weight > 0 && !motion_gray.empty() && max_depth_m > min_depth_m &&
+         min_depth_m > 0;
+}
+
+}  // namespace
+
 void MapBuilder::Retire(bool all) {
   Window& w = *window_;
   MapSegment& segment = segments_.back();
@@ -899,7 +910,29 @@ void MapBuilder::Retire(bool all) {
   const size_t keep = all ? 0
                           : static_cast<size_t>(std::max(options_.registration.window_pairs,
                                                          options_.bundle_adjustment.window_pairs));
-  while (w.pairs.size() > keep) {
+  // Retiring every pair at once (a segment's end), their motion stereo (the heavy part, and
+  // independent per pair: every pose is final) runs first, in parallel when allowed, each with
+  // the partners it would have in the loop below; it is fused in order there.
+  std::vector<std::vector<MotionStereoPoints>> precomputed;
+  if (all && parallel_for_ && w.pairs.size() > 1) {
+    const MotionStereoOptions& o = options_.motion_stereo;
+    std::vector<MotionPartner> retired;
+    for (const Window::Retired& r : w.retired) retired.push_back({r.gray, r.cam_from_world});
+    std::vector<std::vector<MotionPartner>> partners(w.pairs.size());
+    for (size_t i = 0; i < w.pairs.size(); ++i) {
+      const Window::Pair& p = w.pairs[i];
+      if (HasMotionStereo(o, p.motion_gray, p.min_depth_m, p.max_depth_m))
+        partners[i] = MotionPartners(i, retired);
+      if (p.motion_gray.empty()) continue;
+      retired.insert(retired.begin(), MotionPartner{p.motion_gray, p.cam_from_world});
+      if (retired.size() > static_cast<size_t>(o.partner_search_pairs)) retired.pop_back();
+    }
+    precomputed.resize(w.pairs.size());
+    parallel_for_(static_cast<int>(w.pairs.size()), [&](int i) {
+      precomputed[i] = ComputeMotionStereoOf(static_cast<size_t>(i), partners[i]);
+    });
+  }
+  for (size_t retiring = 0; w.pairs.size() > keep; ++retiring) {
     Window::Pair& oldest = w.pairs.front();
     const Eigen::Isometry3d world_from_left = segment.pairs[oldest.slot].world_from_left;
     // Landmarks that no later pair sees are final now.
@@ -941,7 +974,7 @@ void MapBuilder::Retire(bool all) {
       segment.points.push_back(std::move(point));
       it = w.landmarks.erase(it);
     }
-    FuseMotionStereo();
+    FuseMotionStereo(precomputed.empty() ? nullptr : &precomputed[retiring]);
     if (options_.dense_weight > 0) {
       for (size_t i = 0; i < oldest.dense_in_left.size(); ++i) {
         const cv::Vec3f& p = oldest.dense_in_left[i];
@@ -974,13 +1007,11 @@ void MapBuilder::Retire(bool all) {
   segment.surface->UpdateMesh();
 }
 
-void MapBuilder::FuseMotionStereo() {
+std::vector<MapBuilder::MotionPartner> MapBuilder::MotionPartners(
+    size_t ref_index, const std::vector<MotionPartner>& retired) const {
   const MotionStereoOptions& o = options_.motion_stereo;
-  Window& w = *window_;
-  if (!o.enabled || o.weight <= 0 || w.pairs.empty()) return;
-  const Window::Pair& ref = w.pairs[0];
-  if (ref.motion_gray.empty() || !(ref.max_depth_m > ref.min_depth_m) || !(ref.min_depth_m > 0))
-    return;
+  const Window& w = *window_;
+  const Window::Pair& ref = w.pairs[ref_index];
   // Partners: the nearest pair ahead whose motion suffices (of partner_search_pairs), and the
   // nearest such pair behind with both_neighbours or when none ahead does (a segment's last
   // pairs). With neither, the next pair (or the last one behind) is tried and reported short.
@@ -990,26 +1021,63 @@ void MapBuilder::FuseMotionStereo() {
         (WorldFromCamFromParams(cam_from_world).translation() - ref_centre).norm();
     return MotionBaselineSuffices(baseline_m, ref.min_depth_m, ref.max_depth_m, o);
   };
-  using Partner = std::pair<const cv::Mat*, const PoseParams*>;
-  std::optional<Partner> ahead, behind, fallback;
+  std::optional<MotionPartner> ahead, behind, fallback;
   const size_t search = static_cast<size_t>(o.partner_search_pairs);
-  for (size_t k = 1; k < w.pairs.size() && k <= search && !ahead; ++k) {
+  for (size_t k = ref_index + 1; k < w.pairs.size() && k - ref_index <= search && !ahead; ++k) {
     const Window::Pair& p = w.pairs[k];
     if (p.motion_gray.empty()) continue;
-    if (!fallback) fallback = Partner{&p.motion_gray, &p.cam_from_world};
-    if (suffices(p.cam_from_world)) ahead = Partner{&p.motion_gray, &p.cam_from_world};
+    if (!fallback) fallback = MotionPartner{p.motion_gray, p.cam_from_world};
+    if (suffices(p.cam_from_world)) ahead = MotionPartner{p.motion_gray, p.cam_from_world};
   }
-  for (const Window::Retired& r : w.retired) {
-    if (!fallback) fallback = Partner{&r.gray, &r.cam_from_world};
+  for (const MotionPartner& r : retired) {
+    if (!fallback) fallback = r;
     if (suffices(r.cam_from_world)) {
-      behind = Partner{&r.gray, &r.cam_from_world};
+      behind = r;
       break;
     }
   }
-  std::vector<Partner> partners;
+  std::vector<MotionPartner> partners;
   if (ahead) partners.push_back(*ahead);
   if (behind && (o.both_neighbours || !ahead)) partners.push_back(*behind);
   if (partners.empty() && fallback) partners.push_back(*fallback);
+  return partners;
+}
+
+std::vector<MotionStereoPoints> MapBuilder::ComputeMotionStereoOf(
+    size_t ref_index, const std::vector<MotionPartner>& partners) const {
+  const Window::Pair& ref = window_->pairs[ref_index];
+  const Eigen::Isometry3d world_from_ref = WorldFromCamFromParams(ref.cam_from_world);
+  const StereoCalibration& c = rig_.calibration();
+  std::vector<MotionStereoPoints> out;
+  for (const MotionPartner& partner : partners) {
+    const Eigen::Isometry3d other_from_ref =
+        WorldFromCamFromParams(partner.cam_from_world).inverse() * world_from_ref;
+    cv::Matx33d r;
+    cv::Vec3d t;
+    for (int i = 0; i < 3; ++i) {
+      t[i] = other_from_ref.translation()(i);
+      for (int j = 0; j < 3; ++j) r(i, j) = other_from_ref.linear()(i, j);
+    }
+    out.push_back(ComputeMotionStereo(ref.motion_gray, ref.motion_color, partner.gray, c.K1, c.D1,
+                                      rig_.image_size(), r, t, ref.min_depth_m, ref.max_depth_m,
+                                      options_.motion_stereo));
+  }
+  return out;
+}
+
+void MapBuilder::FuseMotionStereo(const std::vector<MotionStereoPoints>* precomputed) {
+  const MotionStereoOptions& o = options_.motion_stereo;
+  Window& w = *window_;
+  if (w.pairs.empty()) return;
+  const Window::Pair& ref = w.pairs[0];
+  if (!HasMotionStereo(o, ref.motion_gray, ref.min_depth_m, ref.max_depth_m)) return;
+  std::vector<MotionStereoPoints> computed;
+  if (precomputed == nullptr) {
+    std::vector<MotionPartner> retired;
+    for (const Window::Retired& r : w.retired) retired.push_back({r.gray, r.cam_from_world});
+    computed = ComputeMotionStereoOf(0, MotionPartners(0, retired));
+    precomputed = &computed;
+  }
   // A motion-stereo point must agree with the reference's stereo dense points: a wrong match of
   // either is then not fused.
   const cv::Size size = ref.motion_gray.size();
@@ -1029,20 +1097,8 @@ void MapBuilder::FuseMotionStereo() {
   }
   const MotionStereoCheck check(stereo_px, stereo_depth_m, size, o);
   const Eigen::Isometry3d world_from_ref = WorldFromCamFromParams(ref.cam_from_world);
-  const StereoCalibration& c = rig_.calibration();
   MapSegment& segment = segments_.back();
-  for (const auto& [other_gray, other_cam_from_world] : partners) {
-    const Eigen::Isometry3d other_from_ref =
-        WorldFromCamFromParams(*other_cam_from_world).inverse() * world_from_ref;
-    cv::Matx33d r;
-    cv::Vec3d t;
-    for (int i = 0; i < 3; ++i) {
-      t[i] = other_from_ref.translation()(i);
-      for (int j = 0; j < 3; ++j) r(i, j) = other_from_ref.linear()(i, j);
-    }
-    const MotionStereoPoints m =
-        ComputeMotionStereo(ref.motion_gray, ref.motion_color, *other_gray, c.K1, c.D1,
-                            rig_.image_size(), r, t, ref.min_depth_m, ref.max_depth_m, o);
+  for (const MotionStereoPoints& m : *precomputed) {
     if (m.status != MotionStereoStatus::kOk) {
       ++motion_skipped_;
       continue;

@@ -17,6 +17,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <array>
+#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -268,6 +269,14 @@ class MapBuilder {
   // Bytes held by the map (height maps and finished landmarks) and by the window state.
   size_t map_bytes() const;
   size_t window_bytes() const;
+  // How work that is independent per item may run: body(i) for every i in [0, n), in any order
+  // and on any thread, returning when all are done. Unset (the default), it runs in order on the
+  // caller's thread; src/ has no threads, the pipeline passes its arena's parallel_for. Used for
+  // the motion stereo of the pairs a segment's end retires at once, fused in order afterwards,
+  // so the map is the same either way.
+  using ParallelFor = std::function<void(int n, const std::function<void(int)>& body)>;
+  void set_parallel_for(ParallelFor parallel_for) { parallel_for_ = std::move(parallel_for); }
+
   // Motion-stereo points fused so far, and pairs of views skipped (short motion, deep relief).
   int64_t motion_points() const { return motion_points_; }
   // Motion-stereo points not fused because they disagree with the stereo depth at their pixel.
@@ -286,8 +295,21 @@ class MapBuilder {
   void AddTwoViewLandmarks(const PairObservation& pair, PairRegistration* result);
   void Adjust();
   void Retire(bool all);
-  // Fuses the motion-stereo points of the window's oldest pair against the next one.
-  void FuseMotionStereo();
+  // A partner view of a motion-stereo match: its left image and pose.
+  struct MotionPartner {
+    cv::Mat gray;
+    std::array<double, 6> cam_from_world{};
+  };
+  // The partners of the window's pair `ref` (index in the window) when it retires, with `retired`
+  // the pairs retired before it, newest first.
+  std::vector<MotionPartner> MotionPartners(size_t ref,
+                                            const std::vector<MotionPartner>& retired) const;
+  // Motion stereo of the window's pair `ref` against each partner (no state changes).
+  std::vector<MotionStereoPoints> ComputeMotionStereoOf(
+      size_t ref, const std::vector<MotionPartner>& partners) const;
+  // Fuses the motion-stereo points of the window's oldest pair: `precomputed` when given (from
+  // ComputeMotionStereoOf for that pair), computed here otherwise.
+  void FuseMotionStereo(const std::vector<MotionStereoPoints>* precomputed = nullptr);
 
   StereoRig rig_;
   MapOptions options_;
@@ -297,6 +319,7 @@ class MapBuilder {
   int64_t motion_disagreeing_ = 0;
   int motion_skipped_ = 0;
   int consecutive_skips_ = 0;  // pairs skipped since the last registered one
+  ParallelFor parallel_for_;
 };
 
 }  // namespace reefmesh

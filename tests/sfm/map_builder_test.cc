@@ -5,11 +5,14 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <iostream>
 #include <limits>
 #include <map>
+#include <opencv2/imgproc.hpp>
 #include <random>
 #include <set>
+#include <thread>
 
 #include "geometry/motion_stereo.h"
 #include "geometry/triangulation.h"
@@ -463,6 +466,46 @@ TEST_F(MapBuilderTest, MotionStereoPartnerIsTheNearestPairWhoseMotionSuffices) {
   options.motion_stereo.min_parallax_deg = 20;  // three steps (24.2 degrees) would be needed
   const MapRun too_short = Feed(rig_, obs, options);
   EXPECT_EQ(too_short.builder->motion_skipped(), num_pairs);
+}
+
+// The motion stereo a segment's end runs for all its remaining pairs at once may run in parallel
+// (MapBuilder::set_parallel_for): in any order, the map must be the same as the serial one's.
+TEST_F(MapBuilderTest, ParallelMotionStereoAtTheEndGivesTheSameMap) {
+  std::vector<Observation> obs = ObserveAll(rig_, scene_, 0.3);
+  MapOptions options;
+  options.motion_stereo.min_parallax_deg = 2;
+  const cv::Size size = MotionStereoSize(rig_.image_size(), options.motion_stereo);
+  for (size_t k = 0; k < obs.size(); ++k) {
+    cv::Mat texture(size, CV_8UC1);
+    cv::RNG(static_cast<uint64_t>(5 + k)).fill(texture, cv::RNG::UNIFORM, 0, 256);
+    cv::GaussianBlur(texture, texture, cv::Size(0, 0), 2.0);
+    obs[k].pair.motion_gray = texture;
+    obs[k].pair.motion_color = texture;
+  }
+  const MapRun serial = Feed(rig_, obs, options);
+  MapRun parallel;
+  parallel.builder = std::make_unique<MapBuilder>(rig_, options);
+  int calls = 0, bodies = 0;
+  parallel.builder->set_parallel_for([&](int n, const std::function<void(int)>& body) {
+    ++calls;
+    bodies += n;
+    std::vector<std::thread> threads;
+    for (int i = n - 1; i >= 0; --i) threads.emplace_back([&body, i] { body(i); });
+    for (std::thread& t : threads) t.join();
+  });
+  for (const Observation& o : obs) parallel.builder->AddPair(o.pair);
+  parallel.builder->Finish();
+  EXPECT_EQ(calls, 1);  // once, at the end
+  const MapSegment &a = serial.builder->segment(0), &b = parallel.builder->segment(0);
+  EXPECT_EQ(bodies, static_cast<int>(std::max(options.registration.window_pairs,
+                                              options.bundle_adjustment.window_pairs)));
+  EXPECT_GT(serial.builder->motion_points() + serial.builder->motion_disagreeing(), 0);
+  EXPECT_EQ(parallel.builder->motion_points(), serial.builder->motion_points());
+  EXPECT_EQ(parallel.builder->motion_disagreeing(), serial.builder->motion_disagreeing());
+  EXPECT_EQ(parallel.builder->motion_skipped(), serial.builder->motion_skipped());
+  const FusedMesh ma = a.surface->Mesh(), mb = b.surface->Mesh();
+  EXPECT_EQ(ma.vertices, mb.vertices);
+  EXPECT_EQ(ma.faces, mb.faces);
 }
 
 // Epipolar-guided two-view matching (map.two_view.max_epipolar_px) and two-view landmarks kept
