@@ -342,16 +342,10 @@ struct VideoReader::Impl {
   }
 
   bool Read(VideoFrame* out) {
-    if (pending) {
-      out->index = pending->index;
-      out->time_s = pending->time_s;
-      ConvertToBgr(pending->picture.av_frame(), &sws, &out->image);
-      pending.reset();
-      return true;
-    }
-    if (!DecodeNext(&out->index, &out->time_s)) return false;
-    ConvertToBgr(frame.get(), &sws, &out->image);
-    av_frame_unref(frame.get());
+    DecodedFrame decoded;
+    if (!ReadDecoded(&decoded, &out->image)) return false;
+    out->index = decoded.index;
+    out->time_s = decoded.time_s;
     return true;
   }
 

@@ -359,11 +359,7 @@ struct MapBuilder::Window {
   std::deque<Pair> pairs;
   // The last retired pairs' motion-stereo images and poses, newest first: partners behind a
   // pair (a segment's last pairs have none ahead).
-  struct Retired {
-    cv::Mat gray;
-    PoseParams cam_from_world{};
-  };
-  std::deque<Retired> retired;
+  std::deque<MotionPartner> retired;
   std::map<int64_t, Landmark> landmarks;  // ordered by id: deterministic iteration
   int64_t next_id = 0;
 
@@ -901,6 +897,16 @@ bool HasMotionStereo(const MotionStereoOptions& o, const cv::Mat& motion_gray, d
          min_depth_m > 0;
 }
 
+// Puts a retiring pair's motion-stereo view at the front of the partners behind (newest first),
+// keeping as many as the partner search looks at.
+template <typename Partner>
+void PushRetired(std::deque<Partner>* retired, const cv::Mat& motion_gray,
+                 const std::array<double, 6>& cam_from_world, const MotionStereoOptions& o) {
+  if (motion_gray.empty()) return;
+  retired->push_front({motion_gray, cam_from_world});
+  if (retired->size() > static_cast<size_t>(o.partner_search_pairs)) retired->pop_back();
+}
+
 }  // namespace
 
 void MapBuilder::Retire(bool all) {
@@ -916,16 +922,13 @@ void MapBuilder::Retire(bool all) {
   std::vector<std::vector<MotionStereoPoints>> precomputed;
   if (all && parallel_for_ && w.pairs.size() > 1) {
     const MotionStereoOptions& o = options_.motion_stereo;
-    std::vector<MotionPartner> retired;
-    for (const Window::Retired& r : w.retired) retired.push_back({r.gray, r.cam_from_world});
+    std::deque<MotionPartner> retired = w.retired;  // as the loop below will update it
     std::vector<std::vector<MotionPartner>> partners(w.pairs.size());
     for (size_t i = 0; i < w.pairs.size(); ++i) {
       const Window::Pair& p = w.pairs[i];
       if (HasMotionStereo(o, p.motion_gray, p.min_depth_m, p.max_depth_m))
         partners[i] = MotionPartners(i, retired);
-      if (p.motion_gray.empty()) continue;
-      retired.insert(retired.begin(), MotionPartner{p.motion_gray, p.cam_from_world});
-      if (retired.size() > static_cast<size_t>(o.partner_search_pairs)) retired.pop_back();
+      PushRetired(&retired, p.motion_gray, p.cam_from_world, o);
     }
     precomputed.resize(w.pairs.size());
     parallel_for_(static_cast<int>(w.pairs.size()), [&](int i) {
@@ -997,18 +1000,14 @@ void MapBuilder::Retire(bool all) {
       images.right_point_ids.push_back(id);
     }
     segment.pairs[oldest.slot].final = true;
-    if (!oldest.motion_gray.empty()) {
-      w.retired.push_front({oldest.motion_gray, oldest.cam_from_world});
-      if (w.retired.size() > static_cast<size_t>(options_.motion_stereo.partner_search_pairs))
-        w.retired.pop_back();
-    }
+    PushRetired(&w.retired, oldest.motion_gray, oldest.cam_from_world, options_.motion_stereo);
     w.pairs.pop_front();
   }
   segment.surface->UpdateMesh();
 }
 
 std::vector<MapBuilder::MotionPartner> MapBuilder::MotionPartners(
-    size_t ref_index, const std::vector<MotionPartner>& retired) const {
+    size_t ref_index, const std::deque<MotionPartner>& retired) const {
   const MotionStereoOptions& o = options_.motion_stereo;
   const Window& w = *window_;
   const Window::Pair& ref = w.pairs[ref_index];
@@ -1073,9 +1072,7 @@ void MapBuilder::FuseMotionStereo(const std::vector<MotionStereoPoints>* precomp
   if (!HasMotionStereo(o, ref.motion_gray, ref.min_depth_m, ref.max_depth_m)) return;
   std::vector<MotionStereoPoints> computed;
   if (precomputed == nullptr) {
-    std::vector<MotionPartner> retired;
-    for (const Window::Retired& r : w.retired) retired.push_back({r.gray, r.cam_from_world});
-    computed = ComputeMotionStereoOf(0, MotionPartners(0, retired));
+    computed = ComputeMotionStereoOf(0, MotionPartners(0, w.retired));
     precomputed = &computed;
   }
   // A motion-stereo point must agree with the reference's stereo dense points: a wrong match of
@@ -1145,7 +1142,7 @@ size_t MapBuilder::window_bytes() const {
              p.dense_in_left.size() * (sizeof(cv::Vec3f) + sizeof(cv::Vec3b)) +
              p.motion_gray.total() * p.motion_gray.elemSize() +
              p.motion_color.total() * p.motion_color.elemSize();
-  for (const Window::Retired& r : window_->retired) bytes += r.gray.total() * r.gray.elemSize();
+  for (const MotionPartner& r : window_->retired) bytes += r.gray.total() * r.gray.elemSize();
   for (const auto& [id, l] : window_->landmarks)
     bytes += sizeof(l) + l.descriptor.total() * l.descriptor.elemSize() +
              l.track.size() * sizeof(std::pair<int, int>);

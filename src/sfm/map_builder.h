@@ -17,6 +17,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <array>
+#include <deque>
 #include <functional>
 #include <memory>
 #include <span>
@@ -303,7 +304,7 @@ class MapBuilder {
   // The partners of the window's pair `ref` (index in the window) when it retires, with `retired`
   // the pairs retired before it, newest first.
   std::vector<MotionPartner> MotionPartners(size_t ref,
-                                            const std::vector<MotionPartner>& retired) const;
+                                            const std::deque<MotionPartner>& retired) const;
   // Motion stereo of the window's pair `ref` against each partner (no state changes).
   std::vector<MotionStereoPoints> ComputeMotionStereoOf(
       size_t ref, const std::vector<MotionPartner>& partners) const;
