@@ -524,6 +524,10 @@ run:
   # consecutive segments share a stretch of the dive from which `reefmesh merge` registers one to
   # the other: at 0.4 m/s and 2 m altitude, 5 s is about one image footprint of travel.
   segment_overlap_s: 5
+  # Hand the allocator's free memory back to the system after every this many pairs (0: never):
+  # otherwise the peak of a moment when pairs, adjustment and motion stereo overlap stays
+  # resident, and a long dive's RSS climbs with the number of such peaks.
+  release_memory_every_pairs: 1
 
 # Dense points by semi-global matching, fused into the map between the features.
 dense:

@@ -1,5 +1,6 @@
 #include "run_command.h"
 
+#include <malloc.h>
 #include <spdlog/sinks/basic_file_sink.h>
 #include <spdlog/spdlog.h>
 #include <sys/resource.h>
@@ -455,6 +456,10 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
           progress.Update(
               o.row["left_time_s"].get<double>() - span_start_s,
               std::to_string(rows.size()) + " pairs, " + std::to_string(total_points) + " points");
+          if (config.run.release_memory_every_pairs > 0 &&
+              rows.size() % config.run.release_memory_every_pairs == 0) {
+            malloc_trim(0);  // glibc: returns free pages of every arena, not only the heap top
+          }
           return tbb::flow::continue_msg();
         });
     tbb::flow::make_edge(input, limiter);

@@ -22,13 +22,18 @@ struct RunOptions {
   // consecutive segments share a stretch of the dive from which `reefmesh merge` registers one to
   // the other: at 0.4 m/s and 2 m altitude, 5 s is about one image footprint of travel.
   double segment_overlap_s = 5.0;
+  // Hand the allocator's free memory back to the system after every this many pairs (0: never):
+  // otherwise the peak of a moment when pairs, adjustment and motion stereo overlap stays
+  // resident, and a long dive's RSS climbs with the number of such peaks.
+  int release_memory_every_pairs = 1;
 
   Status Check() const {
     return FirstError({CheckRange("threads", threads, 0, 1024),
                        CheckRange("max_pairs_in_flight", max_pairs_in_flight, 1, 1024),
                        CheckPositive("progress_interval_s", progress_interval_s),
                        CheckAtLeast("snapshot_every_pairs", snapshot_every_pairs, 0),
-                       CheckAtLeast("segment_overlap_s", segment_overlap_s, 0.0)});
+                       CheckAtLeast("segment_overlap_s", segment_overlap_s, 0.0),
+                       CheckAtLeast("release_memory_every_pairs", release_memory_every_pairs, 0)});
   }
   template <typename V>
   void Visit(V& v) {
@@ -38,6 +43,7 @@ struct RunOptions {
     v("write_pair_points", write_pair_points);
     v("snapshot_every_pairs", snapshot_every_pairs);
     v("segment_overlap_s", segment_overlap_s);
+    v("release_memory_every_pairs", release_memory_every_pairs);
   }
 };
 
