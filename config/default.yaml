@@ -736,6 +736,32 @@ map:
     # (min_parallax_deg): turbid dives, where the selector often loses tracking, select pairs a
     # few frames apart. 1 takes the neighbours only.
     partner_search_pairs: 4
+  # Joining the segments of a run after tracking was lost, at its end.
+  join:
+    # Register each segment to the one before it at the end of the run and join those that fit.
+    enabled: true
+    # Pairs taken from each side of a break: the earlier segment's last, the later one's first.
+    end_pairs: 3
+    # The registration of the two ends (rigid_3d or pnp, thresholds, inliers needed).
+    alignment:
+      # rigid_3d (3D-3D RANSAC + least squares) or pnp (later keypoints against earlier 3D points).
+      method: rigid_3d
+      # Lowe ratio of descriptor matches between a later pair and an earlier pair, in (0, 1].
+      ratio: 0.8
+      # Each later overlap pair is matched with this many earlier overlap pairs, nearest in time.
+      pairs_per_pair: 2
+      # rigid_3d: a match is an inlier when its two points lie within this fraction of their depth
+      # of each other after the fit (stereo depth error grows with depth; as map.registration's
+      # max_track_disagreement).
+      inlier_depth_fraction: 0.03
+      # pnp: inlier threshold, original left pixels.
+      ransac_threshold_px: 2
+      # RANSAC hypotheses (rigid_3d: over all matches; pnp: per later pair), seeded.
+      ransac_iterations: 2000
+      # rigid_3d: rounds of inlier re-selection and least squares after RANSAC.
+      refine_rounds: 3
+      # Fewer inliers than this: the join fails (the later segment stays in its own frame).
+      min_inliers: 30
   # Fusion weight of a landmark per pair that saw it.
   landmark_weight: 1
   # Fusion weight of one dense (semi-global matching) point: a cell needs several agreeing dense

@@ -476,6 +476,39 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   // run (a resume rebuilds it from the pair checkpoints).
   const auto finish_start = std::chrono::steady_clock::now();
   map.Finish();
+  // Segments left by lost tracking whose ends register to the segment before are joined to it
+  // (their pairs' map inputs from the checkpoints); pairs.csv then names the joined segment.
+  nlohmann::json joins = nlohmann::json::array();
+  if (map.num_segments() > 1) {
+    const int segments_before = map.num_segments();
+    std::vector<int> new_index;
+    const std::vector<SegmentJoin> results = map.JoinSegments(
+        [&](int64_t pair_index) {
+          return ReadPairCheckpoint(CheckpointPath(args.out_dir, pair_index));
+        },
+        &new_index);
+    for (const SegmentJoin& j : results) {
+      const SegmentAlignment& a = j.alignment;
+      log->info("join of segment {} to {}: {} ({} matches, {} inliers, rms {:.2f} mm)", j.later,
+                j.earlier, EnumToString(a.status), a.matches, a.inliers, 1e3 * a.rms_m);
+      joins.push_back({{"earlier", j.earlier},
+                       {"later", j.later},
+                       {"joined", j.joined},
+                       {"status", EnumToString(a.status)},
+                       {"descriptor_matches", a.matches},
+                       {"inliers", a.inliers},
+                       {"rms_m", a.rms_m}});
+    }
+    for (auto& r : rows) {
+      const int k = r["segment"].get<int>();
+      if (k >= 0 && k < static_cast<int>(new_index.size())) r["segment"] = new_index[k];
+    }
+    std::string csv = std::string(kCsvHeader) + "\n";
+    for (const auto& r : rows) csv += CsvLine(r) + "\n";
+    WriteTextAtomically((fs::path(args.out_dir) / "pairs.csv").string(), csv);
+    spdlog::info("tracking was lost {} times; {} of the breaks joined again", segments_before - 1,
+                 segments_before - map.num_segments());
+  }
   nlohmann::json segments = nlohmann::json::array();
   for (int k = 0; k < map.num_segments(); ++k) {
     const MapSegment& segment = map.segment(k);
@@ -490,11 +523,13 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
     segments.push_back(summary);
   }
   if (map.num_segments() > 1) {
-    log->warn("tracking was lost {} times: segments 1..{} are under segments/ in their own frames",
-              map.num_segments() - 1, map.num_segments() - 1);
+    log->warn(
+        "{} segments could not be joined to the first: 1..{} are under segments/ in their "
+        "own frames",
+        map.num_segments() - 1, map.num_segments() - 1);
     spdlog::warn(
-        "tracking was lost {} times; the main outputs hold segment 0, the others are under "
-        "{}/segments/",
+        "{} segments after lost tracking could not be joined; the main outputs hold segment 0, the "
+        "others are under {}/segments/",
         map.num_segments() - 1, args.out_dir);
   }
   const double finish_ms =
@@ -540,6 +575,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   run["map"] = {
       {"segments", segments},
       {"registration", registration_counts},
+      {"joins", joins},
       {"map_bytes", map.map_bytes()},
       {"motion_stereo_points", map.motion_points()},
       {"motion_stereo_skipped", map.motion_skipped()},

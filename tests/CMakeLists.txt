@@ -36,7 +36,7 @@ reefmesh_test(mesh_test SOURCES ${MESH_TEST_SOURCES} DEPS reefmesh_mesh opencv_i
 reefmesh_test(reconstruct_test SOURCES reconstruct/pair_reconstruction_test.cc DEPS reefmesh_reconstruct reefmesh_io opencv_imgcodecs opencv_calib3d opencv_imgproc)
 
 # The growing map of issue 7: registration, bundle adjustment, fusion; its per-pair checkpoint.
-reefmesh_test(sfm_test SOURCES sfm/map_builder_test.cc DEPS reefmesh_sfm)
+reefmesh_test(sfm_test SOURCES sfm/map_builder_test.cc sfm/segment_join_test.cc DEPS reefmesh_sfm)
 reefmesh_test(pair_checkpoint_test SOURCES pipeline/pair_checkpoint_test.cc DEPS reefmesh_pipeline)
 
 # reefmesh pair, end to end.

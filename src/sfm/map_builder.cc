@@ -323,7 +323,7 @@ Status MapOptions::Check() const {
       {registration.Check().WithPrefix("registration."), two_view.Check().WithPrefix("two_view."),
        bundle_adjustment.Check().WithPrefix("bundle_adjustment."),
        fusion.Check().WithPrefix("fusion."), motion_stereo.Check().WithPrefix("motion_stereo."),
-       CheckPositive("landmark_weight", landmark_weight),
+       join.Check().WithPrefix("join."), CheckPositive("landmark_weight", landmark_weight),
        CheckAtLeast("dense_weight", dense_weight, 0.0)});
 }
 
@@ -1116,6 +1116,11 @@ void MapBuilder::FuseMotionStereo(const std::vector<MotionStereoPoints>* precomp
 
 void MapBuilder::Finish() {
   if (!segments_.empty()) Retire(true);
+}
+
+std::vector<SegmentJoin> MapBuilder::JoinSegments(const PairObservationLoader& load,
+                                                  std::vector<int>* new_index) {
+  return reefmesh::JoinSegments(&segments_, load, rig_.calibration(), options_.join, new_index);
 }
 
 size_t MapBuilder::map_bytes() const {

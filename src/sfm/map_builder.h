@@ -28,6 +28,7 @@
 #include "geometry/stereo_rig.h"
 #include "mesh/height_map.h"
 #include "sfm/pair_observation.h"
+#include "sfm/segment_join.h"
 #include "util/enum.h"
 #include "util/status.h"
 
@@ -169,6 +170,8 @@ struct MapOptions {
   FusionOptions fusion;
   // Dense points from each pair's left image and the next pair's, where stereo has none.
   MotionStereoOptions motion_stereo;
+  // Joining the segments of a run after tracking was lost, at its end.
+  SegmentJoinOptions join;
   // Fusion weight of a landmark per pair that saw it.
   double landmark_weight = 1.0;
   // Fusion weight of one dense (semi-global matching) point: a cell needs several agreeing dense
@@ -183,6 +186,7 @@ struct MapOptions {
     v("bundle_adjustment", bundle_adjustment);
     v("fusion", fusion);
     v("motion_stereo", motion_stereo);
+    v("join", join);
     v("landmark_weight", landmark_weight);
     v("dense_weight", dense_weight);
   }
@@ -264,6 +268,11 @@ class MapBuilder {
   PairRegistration AddPair(const PairObservation& pair);
   // Finalises every pose and fuses what is left in the windows.
   void Finish();
+  // After Finish: joins each segment to the one before it where their ends register
+  // (options.join, sfm/segment_join.h); `load` gives a pair's map input by pair index. Returns
+  // one entry per break; new_index[k] is the segment that now holds old segment k.
+  std::vector<SegmentJoin> JoinSegments(const PairObservationLoader& load,
+                                        std::vector<int>* new_index);
 
   int num_segments() const { return static_cast<int>(segments_.size()); }
   const MapSegment& segment(int k) const { return segments_.at(k); }

@@ -11,9 +11,12 @@
 // reaches 0.926).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "run_cli_helpers.h"
 #include "temp_root.h"
@@ -93,6 +96,59 @@ TEST_F(RunEvalCliTest, MotionStereoRaisesCompletenessAndAccuracy) {
   EXPECT_LT(with["accuracy"]["median_mm"].get<double>(),
             0.9 * without["accuracy"]["median_mm"].get<double>());
   EXPECT_LT(with["accuracy"]["p90_mm"].get<double>(), without["accuracy"]["p90_mm"].get<double>());
+}
+
+// No registration accepted (min_inliers out of reach): every pair starts a segment of its own,
+// and map.join registers each to the one before at the end, so the main outputs hold the whole
+// dive again; with the joins off they hold the first pair only. Measured (session 22, same dive):
+// registered run 5 poses, 4.93 / 14.15 mm, covered 7.68 m^2; joined 5 poses, 7.87 / 22.72 mm,
+// 7.25 m^2, drift 2.6 % (the joins are rigid fits of the pairs' own stereo points, rms about
+// 20 mm, with no adjustment across them); apart 1 pose, 3.90 m^2.
+TEST_F(RunEvalCliTest, SegmentsLeftByLostTrackingAreJoinedIntoTheMainOutputs) {
+  const std::string lost =
+      " --set map.registration.min_inliers=1000000 --set map.registration.max_skipped_pairs=0";
+  const nlohmann::json registered = RunAndEval("registered");
+  const nlohmann::json joined = RunAndEval("joined", lost);
+  const nlohmann::json apart = RunAndEval("apart", lost + " --set map.join.enabled=false");
+  ASSERT_TRUE(registered.contains("accuracy") && joined.contains("accuracy") &&
+              apart.contains("accuracy"));
+  const int pairs = registered["trajectory"]["pose_count"].get<int>();
+  ASSERT_GE(pairs, 4);
+  EXPECT_EQ(joined["trajectory"]["pose_count"].get<int>(), pairs);
+  EXPECT_EQ(apart["trajectory"]["pose_count"].get<int>(), 1);
+
+  const nlohmann::json run = testing::ReadJson(*dir_ / "joined" / "run.json");
+  ASSERT_EQ(run["map"]["joins"].size(), static_cast<size_t>(pairs - 1));
+  for (const auto& j : run["map"]["joins"]) EXPECT_TRUE(j["joined"].get<bool>()) << j.dump();
+  EXPECT_EQ(run["map"]["segments"].size(), 1u);
+  EXPECT_FALSE(fs::exists(*dir_ / "joined" / "segments"));
+  EXPECT_TRUE(fs::exists(*dir_ / "apart" / "segments" / std::to_string(pairs - 1) / "mesh.ply"));
+  // pairs.csv names the segment each pair ended up in: all in segment 0.
+  const std::string csv = testing::Slurp(*dir_ / "joined" / "pairs.csv");
+  std::istringstream lines(csv);
+  std::string line;
+  std::getline(lines, line);
+  std::vector<std::string> header;
+  for (std::stringstream h(line); std::getline(h, line, ',');) header.push_back(line);
+  const size_t column = std::find(header.begin(), header.end(), "segment") - header.begin();
+  ASSERT_LT(column, header.size());
+  int rows = 0;
+  while (std::getline(lines, line)) {
+    std::vector<std::string> fields;
+    for (std::stringstream f(line); std::getline(f, line, ',');) fields.push_back(line);
+    ASSERT_GT(fields.size(), column);
+    EXPECT_EQ(fields[column], "0");
+    ++rows;
+  }
+  EXPECT_EQ(rows, pairs);
+
+  // The joined map covers about what the registered one does, twice what the first pair alone
+  // does, and stays within the accuracy goals' vertex bounds.
+  const double covered = joined["completeness"]["covered_area_m2"].get<double>();
+  EXPECT_GT(covered, 0.85 * registered["completeness"]["covered_area_m2"].get<double>());
+  EXPECT_GT(covered, 1.5 * apart["completeness"]["covered_area_m2"].get<double>());
+  EXPECT_LE(joined["accuracy"]["median_mm"].get<double>(), 10.0);
+  EXPECT_LE(joined["accuracy"]["p90_mm"].get<double>(), 30.0);
 }
 
 }  // namespace

@@ -629,6 +629,92 @@ TEST_F(MapBuilderTest, OneMoreUnregisterablePairThanMaySkipStartsANewSegment) {
   EXPECT_EQ(run.builder->segment(0).pairs.size(), 2u);
 }
 
+// Every registration refused (min_inliers out of reach), so each pair starts its own segment;
+// joining at the end registers each segment's pair to the one before from their 3D points
+// (sfm/segment_join.h) and puts the transect back together with the true poses.
+TEST_F(MapBuilderTest, SegmentsLeftByLostTrackingAreJoinedWhereTheirEndsRegister) {
+  const std::vector<Observation> obs = ObserveAll(rig_, scene_, 0.0);
+  MapOptions options;
+  options.registration.min_inliers = 1000000;
+  options.registration.max_skipped_pairs = 0;
+  const MapRun run = Feed(rig_, obs, options);
+  ASSERT_EQ(run.builder->num_segments(), static_cast<int>(obs.size()));
+  size_t vertices_before = 0;
+  for (int k = 0; k < run.builder->num_segments(); ++k)
+    vertices_before += run.builder->segment(k).surface->Mesh().vertices.size();
+  std::vector<int> new_index;
+  const std::vector<SegmentJoin> joins = run.builder->JoinSegments(
+      [&](int64_t pair_index) { return obs.at(pair_index).pair; }, &new_index);
+  ASSERT_EQ(joins.size(), obs.size() - 1);
+  for (const SegmentJoin& j : joins) {
+    EXPECT_TRUE(j.joined) << "segment " << j.later;
+    EXPECT_EQ(j.later, j.earlier + 1);
+    EXPECT_GT(j.alignment.inliers, 300);
+  }
+  EXPECT_EQ(new_index, std::vector<int>(obs.size(), 0));
+  ASSERT_EQ(run.builder->num_segments(), 1);
+  const MapSegment& segment = run.builder->segment(0);
+  ASSERT_EQ(segment.pairs.size(), obs.size());
+  for (size_t k = 0; k < segment.pairs.size(); ++k)
+    EXPECT_EQ(segment.pairs[k].pair_index, static_cast<int64_t>(k));
+  const PoseErrors pose = PoseErrorsOf(segment, scene_);
+  EXPECT_LT(pose.worst_position_m, 0.001);
+  EXPECT_LT(pose.worst_angle_deg, 0.01);
+  ASSERT_EQ(segment.images.size(), obs.size());
+  std::set<int64_t> ids;
+  for (const MapPoint& p : segment.points) ids.insert(p.id);
+  EXPECT_EQ(ids.size(), segment.points.size()) << "landmark ids unique across the joined segments";
+  // Landmarks keep their observations' slots: every track's pairs see the same true point.
+  const PointErrors points = PointErrorsOf(segment, scene_, obs);
+  EXPECT_EQ(points.impure_tracks, 0);
+  EXPECT_LT(points.landmark_mean_m, 0.001);
+  // One surface where the segments' surfaces overlapped: fewer vertices than they had apart,
+  // about as many as the run that registered every pair has, on the floor.
+  const size_t registered_vertices =
+      Feed(rig_, obs).builder->segment(0).surface->Mesh().vertices.size();
+  std::cout << "joined: " << points.vertices << " vertices (apart " << vertices_before
+            << ", registered run " << registered_vertices << "), mean floor distance "
+            << points.vertex_mean_m * 1000 << " mm\n";
+  EXPECT_LT(points.vertices, vertices_before);
+  EXPECT_GT(points.vertices, registered_vertices * 8 / 10);
+  EXPECT_LT(points.vertices, registered_vertices * 12 / 10);
+  EXPECT_LT(points.vertex_mean_m, 0.002);
+}
+
+// A segment whose first pair shares nothing with the one before (another place) stays on its own,
+// and so do the segments after it that do not register to it; off, nothing is joined.
+TEST_F(MapBuilderTest, SegmentThatSharesNothingWithTheOneBeforeStaysOnItsOwn) {
+  std::vector<Observation> obs;
+  for (int k = 0; k < 6; ++k)
+    obs.push_back(Observe(rig_, scene_, k, 0.0, /*fresh_descriptors=*/k >= 3));
+  MapOptions options;
+  options.registration.min_inliers = 1000000;
+  options.registration.max_skipped_pairs = 0;
+  auto load = [&](int64_t pair_index) { return obs.at(pair_index).pair; };
+  const MapRun run = Feed(rig_, obs, options);
+  std::vector<int> new_index;
+  const std::vector<SegmentJoin> joins = run.builder->JoinSegments(load, &new_index);
+  ASSERT_EQ(joins.size(), 5u);
+  EXPECT_TRUE(joins[0].joined);
+  EXPECT_TRUE(joins[1].joined);
+  for (int k = 2; k < 5; ++k) {
+    EXPECT_FALSE(joins[k].joined) << "segment " << joins[k].later;
+    EXPECT_NE(joins[k].alignment.status, SegmentAlignmentStatus::kOk);
+    EXPECT_TRUE(joins[k].alignment.earlier_from_later.isApprox(Eigen::Isometry3d::Identity()));
+  }
+  EXPECT_EQ(new_index, (std::vector<int>{0, 0, 0, 1, 2, 3}));
+  ASSERT_EQ(run.builder->num_segments(), 4);
+  EXPECT_EQ(run.builder->segment(0).pairs.size(), 3u);
+  EXPECT_LT(PoseErrorsOf(run.builder->segment(0), scene_).worst_position_m, 0.001);
+  EXPECT_EQ(run.builder->segment(1).pairs.at(0).pair_index, 3);
+
+  options.join.enabled = false;
+  const MapRun off = Feed(rig_, obs, options);
+  EXPECT_TRUE(off.builder->JoinSegments(load, &new_index).empty());
+  EXPECT_EQ(off.builder->num_segments(), 6);
+  EXPECT_EQ(new_index, (std::vector<int>{0, 1, 2, 3, 4, 5}));
+}
+
 // Marine snow, as registration meets it: every keypoint of the pair gets a twin at a random place
 // in the image with the same descriptor (plus noise), a stronger response and no depth, ahead of
 // it in keypoint order. The seed (strongest keypoints) then holds only snow, and the exhaustive
