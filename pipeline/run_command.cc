@@ -140,6 +140,13 @@ PairObservation ObservationFor(const StereoPairItem& item, const PairResult& r) 
   return obs;
 }
 
+// Writes DIR/pairs.csv (atomically) with one line per row so far.
+void WritePairsCsv(const std::string& out_dir, const std::vector<nlohmann::json>& rows) {
+  std::string csv = std::string(kCsvHeader) + "\n";
+  for (const auto& r : rows) csv += CsvLine(r) + "\n";
+  WriteTextAtomically((fs::path(out_dir) / "pairs.csv").string(), csv);
+}
+
 std::string CheckpointPath(const std::string& out_dir, int64_t index) {
   return PairDir(out_dir, index) + "/map_input.bin";
 }
@@ -446,9 +453,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
               rows.size() % config.run.snapshot_every_pairs == 0 && map.num_segments() > 0) {
             WriteMapSnapshot(args.out_dir, map.segment(0));
           }
-          std::string csv = std::string(kCsvHeader) + "\n";
-          for (const auto& r : rows) csv += CsvLine(r) + "\n";
-          WriteTextAtomically((fs::path(args.out_dir) / "pairs.csv").string(), csv);
+          WritePairsCsv(args.out_dir, rows);
           log->info("pair {} left frame {} right frame {}: {} ({} points){}", o.pair_index,
                     o.row["left_frame"].get<int64_t>(), o.row["right_frame"].get<int64_t>(),
                     o.row["status"].get<std::string>(), o.row["points"].get<int64_t>(),
@@ -503,9 +508,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
       const int k = r["segment"].get<int>();
       if (k >= 0 && k < static_cast<int>(new_index.size())) r["segment"] = new_index[k];
     }
-    std::string csv = std::string(kCsvHeader) + "\n";
-    for (const auto& r : rows) csv += CsvLine(r) + "\n";
-    WriteTextAtomically((fs::path(args.out_dir) / "pairs.csv").string(), csv);
+    WritePairsCsv(args.out_dir, rows);
     spdlog::info("tracking was lost {} times; {} of the breaks joined again", segments_before - 1,
                  segments_before - map.num_segments());
   }

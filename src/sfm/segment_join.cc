@@ -1,6 +1,7 @@
 #include "sfm/segment_join.h"
 
 #include <algorithm>
+#include <numeric>
 #include <utility>
 
 #include "sfm/map_builder.h"
@@ -57,16 +58,15 @@ std::vector<SegmentJoin> JoinSegments(std::vector<MapSegment>* segments,
                                       std::vector<int>* new_index) {
   if (Status s = options.Check(); !s.ok()) throw InputError("join options: " + s.message());
   const int n = static_cast<int>(segments->size());
-  new_index->assign(n, 0);
-  for (int k = 0; k < n; ++k) (*new_index)[k] = k;
+  new_index->resize(n);
+  std::iota(new_index->begin(), new_index->end(), 0);
   std::vector<SegmentJoin> joins;
   if (!options.enabled || n < 2) return joins;
 
   // holder[k]: the old segment that now holds segment k; holder_from[k]: that one's world from
   // segment k's world.
-  std::vector<int> holder(n);
+  std::vector<int> holder = *new_index;
   std::vector<Eigen::Isometry3d> holder_from(n, Eigen::Isometry3d::Identity());
-  for (int k = 0; k < n; ++k) holder[k] = k;
   for (int k = 1; k < n; ++k) {
     const MapSegment& earlier = (*segments)[k - 1];
     const MapSegment& later = (*segments)[k];
@@ -78,21 +78,16 @@ std::vector<SegmentJoin> JoinSegments(std::vector<MapSegment>* segments,
     // The earlier segment's last pairs and the later one's first, in their segments' worlds.
     const size_t e_count = std::min<size_t>(options.end_pairs, earlier.pairs.size());
     const size_t l_count = std::min<size_t>(options.end_pairs, later.pairs.size());
-    std::vector<PairObservation> observations;
+    std::vector<PairObservation> observations;  // reserved: the posed pairs point into it
     observations.reserve(e_count + l_count);
-    std::vector<Eigen::Isometry3d> poses;
+    std::vector<PosedPair> e_posed, l_posed;
     for (size_t i = earlier.pairs.size() - e_count; i < earlier.pairs.size(); ++i) {
       observations.push_back(load(earlier.pairs[i].pair_index));
-      poses.push_back(earlier.pairs[i].world_from_left);
+      e_posed.push_back({&observations.back(), earlier.pairs[i].world_from_left});
     }
     for (size_t i = 0; i < l_count; ++i) {
       observations.push_back(load(later.pairs[i].pair_index));
-      poses.push_back(later.pairs[i].world_from_left);
-    }
-    std::vector<PosedPair> e_posed, l_posed;
-    for (size_t i = 0; i < e_count; ++i) e_posed.push_back({&observations[i], poses[i]});
-    for (size_t i = e_count; i < observations.size(); ++i) {
-      l_posed.push_back({&observations[i], poses[i]});
+      l_posed.push_back({&observations.back(), later.pairs[i].world_from_left});
     }
     join.alignment = AlignSegments(e_posed, l_posed, calibration, options.alignment);
     join.joined = join.alignment.status == SegmentAlignmentStatus::kOk;
