@@ -494,15 +494,21 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
         &new_index);
     for (const SegmentJoin& j : results) {
       const SegmentAlignment& a = j.alignment;
-      log->info("join of segment {} to {}: {} ({} matches, {} inliers, rms {:.2f} mm)", j.later,
-                j.earlier, EnumToString(a.status), a.matches, a.inliers, 1e3 * a.rms_m);
+      if (!j.error.empty()) {
+        log->warn("join of segment {} to {}: not tried: {}", j.later, j.earlier, j.error);
+        spdlog::warn("segment {} not joined to {}: {}", j.later, j.earlier, j.error);
+      } else {
+        log->info("join of segment {} to {}: {} ({} matches, {} inliers, rms {:.2f} mm)", j.later,
+                  j.earlier, EnumToString(a.status), a.matches, a.inliers, 1e3 * a.rms_m);
+      }
       joins.push_back({{"earlier", j.earlier},
                        {"later", j.later},
                        {"joined", j.joined},
                        {"status", EnumToString(a.status)},
                        {"descriptor_matches", a.matches},
                        {"inliers", a.inliers},
-                       {"rms_m", a.rms_m}});
+                       {"rms_m", a.rms_m},
+                       {"error", j.error}});
     }
     for (auto& r : rows) {
       const int k = r["segment"].get<int>();

@@ -70,7 +70,7 @@ std::vector<SegmentJoin> JoinSegments(std::vector<MapSegment>* segments,
   for (int k = 1; k < n; ++k) {
     const MapSegment& earlier = (*segments)[k - 1];
     const MapSegment& later = (*segments)[k];
-    SegmentJoin join{k - 1, k, false, {}};
+    SegmentJoin join{k - 1, k, false, {}, {}};
     if (earlier.pairs.empty() || later.pairs.empty() || !earlier.surface || !later.surface) {
       joins.push_back(join);
       continue;
@@ -81,13 +81,19 @@ std::vector<SegmentJoin> JoinSegments(std::vector<MapSegment>* segments,
     std::vector<PairObservation> observations;  // reserved: the posed pairs point into it
     observations.reserve(e_count + l_count);
     std::vector<PosedPair> e_posed, l_posed;
-    for (size_t i = earlier.pairs.size() - e_count; i < earlier.pairs.size(); ++i) {
-      observations.push_back(load(earlier.pairs[i].pair_index));
-      e_posed.push_back({&observations.back(), earlier.pairs[i].world_from_left});
-    }
-    for (size_t i = 0; i < l_count; ++i) {
-      observations.push_back(load(later.pairs[i].pair_index));
-      l_posed.push_back({&observations.back(), later.pairs[i].world_from_left});
+    try {
+      for (size_t i = earlier.pairs.size() - e_count; i < earlier.pairs.size(); ++i) {
+        observations.push_back(load(earlier.pairs[i].pair_index));
+        e_posed.push_back({&observations.back(), earlier.pairs[i].world_from_left});
+      }
+      for (size_t i = 0; i < l_count; ++i) {
+        observations.push_back(load(later.pairs[i].pair_index));
+        l_posed.push_back({&observations.back(), later.pairs[i].world_from_left});
+      }
+    } catch (const InputError& e) {
+      join.error = e.what();
+      joins.push_back(join);
+      continue;
     }
     join.alignment = AlignSegments(e_posed, l_posed, calibration, options.alignment);
     join.joined = join.alignment.status == SegmentAlignmentStatus::kOk;

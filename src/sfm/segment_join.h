@@ -12,6 +12,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "io/calibration.h"
@@ -46,6 +47,9 @@ struct SegmentJoin {
   int earlier = 0, later = 0;
   bool joined = false;
   SegmentAlignment alignment;  // status, matches, inliers, earlier_from_later
+  // Why the ends could not be loaded (the loader threw InputError: a damaged checkpoint, say);
+  // empty otherwise. Such a break is not joined and the others go on.
+  std::string error;
 };
 
 // The map input of pair `pair_index` (PairObservation::pair_index) of the run.

@@ -681,6 +681,36 @@ TEST_F(MapBuilderTest, SegmentsLeftByLostTrackingAreJoinedWhereTheirEndsRegister
   EXPECT_LT(points.vertex_mean_m, 0.002);
 }
 
+// A pair whose map input cannot be read back (a damaged checkpoint) leaves the breaks beside it
+// unjoined, with the loader's message; the other breaks are joined as before.
+TEST_F(MapBuilderTest, UnreadablePairLeavesItsBreaksUnjoinedAndTheOthersJoin) {
+  std::vector<Observation> obs;
+  for (int k = 0; k < 5; ++k) obs.push_back(Observe(rig_, scene_, k, 0.0));
+  MapOptions options;
+  options.registration.min_inliers = 1000000;
+  options.registration.max_skipped_pairs = 0;
+  const MapRun run = Feed(rig_, obs, options);
+  ASSERT_EQ(run.builder->num_segments(), 5);
+  std::vector<int> new_index;
+  const std::vector<SegmentJoin> joins = run.builder->JoinSegments(
+      [&](int64_t pair_index) {
+        if (pair_index == 2) throw InputError("pair checkpoint 2 is truncated or corrupt");
+        return obs.at(pair_index).pair;
+      },
+      &new_index);
+  ASSERT_EQ(joins.size(), 4u);
+  EXPECT_TRUE(joins[0].joined);
+  EXPECT_TRUE(joins[0].error.empty());
+  for (int k : {1, 2}) {
+    EXPECT_FALSE(joins[k].joined) << "break " << k;
+    EXPECT_NE(joins[k].error.find("pair checkpoint 2"), std::string::npos) << joins[k].error;
+  }
+  EXPECT_TRUE(joins[3].joined);
+  EXPECT_EQ(new_index, (std::vector<int>{0, 0, 1, 2, 2}));
+  ASSERT_EQ(run.builder->num_segments(), 3);
+  EXPECT_EQ(run.builder->segment(2).pairs.size(), 2u);
+}
+
 // A segment whose first pair shares nothing with the one before (another place) stays on its own,
 // and so do the segments after it that do not register to it; off, nothing is joined.
 TEST_F(MapBuilderTest, SegmentThatSharesNothingWithTheOneBeforeStaysOnItsOwn) {
