@@ -111,11 +111,12 @@ std::string StudyResultsCsv(const std::vector<StudyRow>& rows) {
   std::string csv =
       "pair,enhancement,features,stage,status,keypoints_left,keypoints_right,matches,points,"
       "compared,"
-      "median_depth_error_pct,within_1pct,within_5pct,wrong_pct,reason\n";
+      "median_depth_error_pct,median_signed_depth_error_pct,within_1pct,within_5pct,wrong_pct,"
+      "reason\n";
   for (const StudyRow& r : rows) {
     csv += CsvCell(r.pair) + "," + r.enhancement + "," + r.features + "," + r.stage + ",";
     if (r.failed) {
-      csv += "failed,,,,,,,,,," + CsvCell(r.reason) + "\n";
+      csv += "failed,,,,,,,,,,," + CsvCell(r.reason) + "\n";
       continue;
     }
     const DepthAccuracy& a = r.accuracy;
@@ -124,14 +125,15 @@ std::string StudyResultsCsv(const std::vector<StudyRow>& rows) {
     if (r.has_truth) {
       csv += std::to_string(a.points) + "," + std::to_string(a.compared) + ",";
       if (a.compared > 0) {
-        csv += Fixed(a.median_error_pct, 4) + "," + Fixed(Share(a.within_1pct, a.compared), 2) +
-               "," + Fixed(Share(a.within_5pct, a.compared), 2) + "," +
+        csv += Fixed(a.median_error_pct, 4) + "," + Fixed(a.median_signed_error_pct, 4) + "," +
+               Fixed(Share(a.within_1pct, a.compared), 2) + "," +
+               Fixed(Share(a.within_5pct, a.compared), 2) + "," +
                Fixed(Share(a.wrong(), a.compared), 2);
       } else {
-        csv += ",,,";
+        csv += ",,,,";
       }
     } else {
-      csv += ",,,,,";
+      csv += ",,,,,,";
     }
     csv += ",\n";
   }

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <opencv2/imgcodecs.hpp>
+#include <vector>
 
 #include "geometry/stereo_rig.h"
 #include "synth/seafloor.h"
@@ -19,6 +20,16 @@ struct DepthTruth::Synthetic {
 };
 
 namespace {
+
+// Median (the mean of the middle two for an even count); 0 for none.
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  const size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid), v.end());
+  double median = v[mid];
+  if (v.size() % 2 == 0) median = 0.5 * (median + *std::max_element(v.begin(), v.begin() + mid));
+  return median;
+}
 
 cv::Mat ReadSingleChannel(const std::string& path, const char* what) {
   const cv::Mat raw = cv::imread(path, cv::IMREAD_UNCHANGED);
@@ -166,7 +177,7 @@ DepthAccuracy ScoreDepths(const std::vector<cv::Point2d>& left_px,
   a.points = static_cast<int>(depth_m.size());
   if (truth.empty()) return a;
   const std::vector<std::optional<double>> gt = truth.DepthsAt(left_px);
-  std::vector<double> errors;
+  std::vector<double> errors, signed_errors;
   for (size_t i = 0; i < gt.size(); ++i) {
     if (!gt[i]) continue;
     ++a.compared;
@@ -176,18 +187,12 @@ DepthAccuracy ScoreDepths(const std::vector<cv::Point2d>& left_px,
     const double err =
         std::isfinite(z) ? std::abs(z - *gt[i]) / *gt[i] : std::numeric_limits<double>::infinity();
     errors.push_back(err);
+    if (std::isfinite(z)) signed_errors.push_back((z - *gt[i]) / *gt[i]);
     if (err <= 0.01) ++a.within_1pct;
     if (err <= 0.05) ++a.within_5pct;
   }
-  if (!errors.empty()) {
-    const size_t mid = errors.size() / 2;
-    std::nth_element(errors.begin(), errors.begin() + mid, errors.end());
-    double median = errors[mid];
-    if (errors.size() % 2 == 0) {
-      median = 0.5 * (median + *std::max_element(errors.begin(), errors.begin() + mid));
-    }
-    a.median_error_pct = 100 * median;
-  }
+  a.median_error_pct = 100 * Median(std::move(errors));
+  a.median_signed_error_pct = 100 * Median(std::move(signed_errors));
   return a;
 }
 

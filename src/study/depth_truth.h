@@ -87,6 +87,9 @@ struct DepthAccuracy {
   int within_1pct = 0;          // error <= 1%
   int within_5pct = 0;          // error <= 5%
   double median_error_pct = 0;  // median relative error, percent (0 when none compared)
+  // Median of the signed relative error (z - z_true) / z_true, percent: a depth bias, which a
+  // scale error of the whole map follows (0 when none compared; points at infinity left out).
+  double median_signed_error_pct = 0;
   int wrong() const { return compared - within_5pct; }
 };
 DepthAccuracy ScoreDepths(const std::vector<cv::Point2d>& left_px,

@@ -102,6 +102,7 @@ TEST_F(TwoPairStudy, OneRowPerCellAndStageWithAccuracyColumns) {
                                              "points",
                                              "compared",
                                              "median_depth_error_pct",
+                                             "median_signed_depth_error_pct",
                                              "within_1pct",
                                              "within_5pct",
                                              "wrong_pct",

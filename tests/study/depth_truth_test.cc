@@ -53,10 +53,13 @@ TEST(DepthTruth, DepthMapAndScore) {
   EXPECT_EQ(a.within_5pct, 2);  // 2.05 is 2.5% off
   EXPECT_EQ(a.wrong(), 2);      // 25% off and behind the camera
   EXPECT_NEAR(a.median_error_pct, 0.5 * (2.5 + 25.0), 1e-9);
+  // Signed: -150, +0.5, +2.5, +25 %.
+  EXPECT_NEAR(a.median_signed_error_pct, 0.5 * (0.5 + 2.5), 1e-9);
   // Behind the camera is wrong but finite: |-1 - 2| / 2 = 150%.
   const DepthAccuracy behind = ScoreDepths({{1, 1}}, {-1.0}, t);
   EXPECT_EQ(behind.wrong(), 1);
   EXPECT_NEAR(behind.median_error_pct, 150.0, 1e-9);
+  EXPECT_NEAR(behind.median_signed_error_pct, -150.0, 1e-9);
 }
 
 // A camera 3 m above a plane z = 0.5, tilted 20 degrees about its x axis: ray casting must give
