@@ -500,6 +500,11 @@ select:
   # anyway and the first pair is taken; 0: no wait (judging once motion_min_reference_frames
   # motions are in).
   motion_settle_max_frames: 30
+  # The motion has changed for good (a turn, a new heading after a shake) when the last this
+  # many motions, jerky or not, agree with their own median within the jerk threshold while the
+  # reference disagrees: they become the reference. A shake's motions swing and never agree; 0:
+  # only a run of jerky motions lasting half a reference switches it.
+  motion_change_frames: 8
   # A motion fit with fewer RANSAC inliers than this fraction of the tracked corners gives no
   # verdict: in turbid water corners on noise and drifting snow disagree and the fit is unsure.
   motion_min_inlier_fraction: 0.5
@@ -582,8 +587,9 @@ dense:
 map:
   # Registration of each pair to the map.
   registration:
-    # Register against the landmarks seen in the last this many registered pairs.
-    window_pairs: 3
+    # Register against the landmarks seen in the last this many registered pairs (turbid pairs lie
+    # 4-10 frames apart, so a new pair still overlaps the 5th before it: longer tracks).
+    window_pairs: 5
     # Lowe ratio of descriptor matches between the new pair's points and the landmarks.
     ratio: 0.8
     # A pair with fewer valid points is not added to the map.

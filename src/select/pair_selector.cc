@@ -84,6 +84,13 @@ cv::Point2d MedianMotion(const std::deque<cv::Point2d>& motions) {
   return {Median(xs), Median(ys)};
 }
 
+// Whether every motion lies within `max_px` of their median.
+bool Agree(const std::deque<cv::Point2d>& motions, double max_px) {
+  const cv::Point2d reference = MedianMotion(motions);
+  return std::all_of(motions.begin(), motions.end(),
+                     [&](const cv::Point2d& m) { return cv::norm(m - reference) <= max_px; });
+}
+
 }  // namespace
 
 Status SelectOptions::Check() const {
@@ -110,6 +117,7 @@ Status SelectOptions::Check() const {
       CheckRange("motion_min_reference_frames", motion_min_reference_frames, 1, 10000),
       CheckRange("motion_settle_frames", motion_settle_frames, 1, 10000),
       CheckRange("motion_settle_max_frames", motion_settle_max_frames, 0, 100000),
+      CheckRange("motion_change_frames", motion_change_frames, 0, 10000),
       CheckRange("motion_min_inlier_fraction", motion_min_inlier_fraction, 0.0, 1.0),
       CheckRange("blur_guard_frames", blur_guard_frames, 0, 1000),
   });
@@ -132,6 +140,11 @@ Status SelectOptions::Check() const {
     return Status::Invalid(
         "motion_min_reference_frames = " + FormatValue(motion_min_reference_frames) +
         ": must be <= motion_reference_frames (" + FormatValue(motion_reference_frames) + ")");
+  }
+  if (motion_change_frames > motion_reference_frames) {
+    return Status::Invalid("motion_change_frames = " + FormatValue(motion_change_frames) +
+                           ": must be <= motion_reference_frames (" +
+                           FormatValue(motion_reference_frames) + ")");
   }
   if (motion_settle_frames > motion_reference_frames) {
     return Status::Invalid("motion_settle_frames = " + FormatValue(motion_settle_frames) +
@@ -318,10 +331,7 @@ bool PairSelector::UpdateMotion(const FrameObservation& obs) {
           settle_frames_.pop_front();
         }
         if (recent_motion_.size() == settle) {
-          const cv::Point2d reference = MedianMotion(recent_motion_);
-          motion_settled_ = std::all_of(
-              recent_motion_.begin(), recent_motion_.end(),
-              [&](const cv::Point2d& m) { return cv::norm(m - reference) <= max_jerk_px; });
+          motion_settled_ = Agree(recent_motion_, max_jerk_px);
           if (!motion_settled_) settle_disagreed_ = true;
           // After a shake, its last frame (where the agreeing motions start) was still moving:
           // the blur guard keeps the first pair off it, as it would around a flagged frame.
@@ -331,6 +341,17 @@ bool PairSelector::UpdateMotion(const FrameObservation& obs) {
       } else {
         if (recent_motion_.size() >= static_cast<size_t>(options_.motion_min_reference_frames)) {
           jerk = cv::norm(v - MedianMotion(recent_motion_)) > max_jerk_px;
+        }
+        const size_t change = static_cast<size_t>(options_.motion_change_frames);
+        if (change > 0) {
+          latest_motion_.push_back(v);
+          if (latest_motion_.size() > change) latest_motion_.pop_front();
+          // A new steady motion that the old reference calls jerky: judge against it instead.
+          if (jerk && latest_motion_.size() == change && Agree(latest_motion_, max_jerk_px)) {
+            recent_motion_.assign(latest_motion_.begin(), latest_motion_.end() - 1);
+            jerk_motion_.clear();
+            jerk = false;  // v joins the new reference below
+          }
         }
         // A shake's motions stay out of the reference, lest a long one drag the median along,
         // unless they last half a reference: then the motion has changed for good (a turn), and

@@ -94,6 +94,11 @@ struct SelectOptions {
   // anyway and the first pair is taken; 0: no wait (judging once motion_min_reference_frames
   // motions are in).
   int motion_settle_max_frames = 30;
+  // The motion has changed for good (a turn, a new heading after a shake) when the last this
+  // many motions, jerky or not, agree with their own median within the jerk threshold while the
+  // reference disagrees: they become the reference. A shake's motions swing and never agree; 0:
+  // only a run of jerky motions lasting half a reference switches it.
+  int motion_change_frames = 8;
   // A motion fit with fewer RANSAC inliers than this fraction of the tracked corners gives no
   // verdict: in turbid water corners on noise and drifting snow disagree and the fit is unsure.
   double motion_min_inlier_fraction = 0.5;
@@ -128,6 +133,7 @@ struct SelectOptions {
     v("motion_min_reference_frames", motion_min_reference_frames);
     v("motion_settle_frames", motion_settle_frames);
     v("motion_settle_max_frames", motion_settle_max_frames);
+    v("motion_change_frames", motion_change_frames);
     v("motion_min_inlier_fraction", motion_min_inlier_fraction);
     v("blur_guard_frames", blur_guard_frames);
   }
@@ -296,11 +302,12 @@ class PairSelector {
   std::deque<cv::Point2d> recent_motion_;  // the reference
   // The reference has settled (agreeing motions, or motion_settle_max_frames passed).
   bool motion_settled_ = false;
-  int64_t motion_frames_ = 0;            // trackable frames fed to the cue
-  std::deque<int64_t> settle_frames_;    // while settling: the frame each recent motion starts at
-  bool settle_disagreed_ = false;        // some window of settle motions disagreed
-  int64_t settled_from_frame_ = 0;       // the first pair's earliest frame
-  std::deque<cv::Point2d> jerk_motion_;  // the current run of jerky motions
+  int64_t motion_frames_ = 0;              // trackable frames fed to the cue
+  std::deque<int64_t> settle_frames_;      // while settling: the frame each recent motion starts at
+  bool settle_disagreed_ = false;          // some window of settle motions disagreed
+  int64_t settled_from_frame_ = 0;         // the first pair's earliest frame
+  std::deque<cv::Point2d> jerk_motion_;    // the current run of jerky motions
+  std::deque<cv::Point2d> latest_motion_;  // the last motion_change_frames motions, any verdict
   bool have_blurred_ = false;
   int64_t last_blurred_frame_ = 0;
 

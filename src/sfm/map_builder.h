@@ -35,8 +35,9 @@
 namespace reefmesh {
 
 struct RegistrationOptions {
-  // Register against the landmarks seen in the last this many registered pairs.
-  int window_pairs = 3;
+  // Register against the landmarks seen in the last this many registered pairs (turbid pairs lie
+  // 4-10 frames apart, so a new pair still overlaps the 5th before it: longer tracks).
+  int window_pairs = 5;
   // Lowe ratio of descriptor matches between the new pair's points and the landmarks.
   double ratio = 0.8;
   // A pair with fewer valid points is not added to the map.

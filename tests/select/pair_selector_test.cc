@@ -53,6 +53,9 @@ TEST(SelectOptions, DefaultsPassAndBadValuesAreNamed) {
   o.motion_settle_max_frames = -1;
   EXPECT_NE(CheckMessage(o).find("motion_settle_max_frames = -1"), std::string::npos);
   o = SelectOptions();
+  o.motion_change_frames = 31;  // more than motion_reference_frames (30)
+  EXPECT_NE(CheckMessage(o).find("motion_change_frames = 31"), std::string::npos);
+  o = SelectOptions();
   o.running_level_s = 0;
   EXPECT_NE(CheckMessage(o).find("running_level_s = 0"), std::string::npos);
   EXPECT_THROW(PairSelector{o}, InputError);
@@ -60,7 +63,7 @@ TEST(SelectOptions, DefaultsPassAndBadValuesAreNamed) {
 
 TEST(SelectOptions, VisitListsEveryKeyAndEnumByName) {
   const auto keys = OptionKeys(SelectOptions());
-  EXPECT_EQ(keys.size(), 26u);
+  EXPECT_EQ(keys.size(), 27u);
   const nlohmann::json j = OptionsToJson(SelectOptions());
   EXPECT_EQ(j["motion_model"], "similarity");
   EXPECT_EQ(EnumToString(FrameFlag::kFrozen), "frozen");
@@ -256,6 +259,47 @@ TEST(PairSelector, ShakeIsFlaggedByMotionAndNoFrameNearItIsSelected) {
   EXPECT_TRUE(std::any_of(
       r_off.selections.begin(), r_off.selections.end(),
       [&](const Selection& s) { return s.left_frame >= first && s.left_frame < first + count; }));
+}
+
+// The diver slows down for good half way (turbid seeds 80-84: the motion drifts away from the
+// reference over a second or two), with every 5th motion nearer the old speed, so that no run of
+// jerky motions lasts half a reference. The old rule flags most frames from then on and leaves
+// no pair for the rest of the dive; the new steady motion becomes the reference instead.
+TEST(PairSelector, ANewSteadyMotionBecomesTheReference) {
+  SequenceSpec spec = Spec(170);
+  const int change = 60;
+  double slowed = 0;
+  for (int f = change; f < spec.frames; ++f) {
+    slowed -= (f - change) % 5 == 4 ? 0.6 : 1.6;  // px per frame slower than 6
+    spec.shake_px[f] = {slowed, 0};
+  }
+  SlidingSequence seq(spec);
+  SelectOptions old_rule;
+  old_rule.motion_change_frames = 0;
+  const RunResult r_old = RunSelector(seq, old_rule);
+  SelectOptions o;
+  o.motion_change_frames = 8;
+  const RunResult r = RunSelector(seq, o);
+  for (int f = 0; f < change; ++f) {
+    EXPECT_NE(r.flags[f], FrameFlag::kBlurred) << "frame " << f;
+    EXPECT_NE(r_old.flags[f], FrameFlag::kBlurred) << "frame " << f;
+  }
+  const auto longest_gap = [](const RunResult& run) {
+    int64_t gap = 0;
+    for (size_t i = 1; i < run.selections.size(); ++i)
+      gap = std::max(gap, run.selections[i].left_frame - run.selections[i - 1].left_frame);
+    return gap;
+  };
+  // Old rule: flagged on and off from the change on, and a gap of over 2 s without a pair (too
+  // far for registration in turbid water).
+  EXPECT_GE(r_old.stats.jerky, 60);
+  EXPECT_GT(longest_gap(r_old), 60);
+  // New rule: the motions of the change's first frames, then the new speed is the reference.
+  EXPECT_LE(r.stats.jerky, o.motion_change_frames);
+  EXPECT_LE(longest_gap(r), o.max_window_frames);
+  ASSERT_FALSE(r.selections.empty());
+  EXPECT_GT(r.selections.back().left_frame, spec.frames - 30);
+  ExpectSelectionsRecent(r, o);
 }
 
 // A sway at the very start, before the cue has a reference (turbid seed 78's first 15 frames).

@@ -364,6 +364,9 @@ TEST_F(MapBuilderTest, DenseDepthResidualsConstrainThePosesWhereStereoPointsAreF
   MapOptions off, on;
   off.bundle_adjustment.dense_depth_residuals = false;
   on.bundle_adjustment.dense_depth_residuals = true;
+  // Registration against the last 3 pairs only: the default 5 pairs' longer tracks do part of
+  // the dense residuals' work (worst position 1.9 against 2.5 mm there).
+  off.registration.window_pairs = on.registration.window_pairs = 3;
   const MapRun with = Feed(rig_, obs, on), without = Feed(rig_, obs, off);
   for (const MapRun* run : {&with, &without}) {
     ASSERT_EQ(run->builder->num_segments(), 1);
