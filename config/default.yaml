@@ -629,6 +629,21 @@ map:
     # projected within this radius, pixels: in turbid water the strongest keypoints are mostly marine snow,
     # so neither the seed nor all-against-all matching finds the floor. 0 turns it off.
     fallback_radius_px: 40
+    # When that finds no pose either (after a gap of a second: the prediction misses by tens of
+    # pixels, and a 40 px radius lets marine snow and repeated texture win the ratio test), and
+    # the window holds two pairs for a velocity, the prediction is shifted over a grid of steps
+    # of this radius, pixels, and the shift with the most matches within it is kept. 0 turns
+    # this rescue off.
+    rescue_radius_px: 8
+    # The rescue's shifts go up to this many pixels either way in x and y.
+    rescue_search_px: 40
+    # A pose of the fallback or the rescue is refused when fewer than min_depth_points of its
+    # inliers have a depth of their own, or fewer than this fraction of those put their landmark
+    # within max_track_disagreement of it: the matches then fit a wrong pose (snow, repeated
+    # texture), which would bend the map. 0 turns the check off.
+    min_depth_agreement: 0.8
+    # See min_depth_agreement.
+    min_depth_points: 10
   # Landmarks triangulated from two consecutive left images.
   two_view:
     # Triangulate depthless keypoints matched between the newest two pairs' left images.

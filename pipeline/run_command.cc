@@ -367,6 +367,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   double map_register_ms = 0, map_bundle_ms = 0, map_fusion_ms = 0, dense_ms = 0;
   std::map<std::string, int64_t> registration_counts;
   int64_t snow_removed_pairs = 0;  // pairs reconstructed with marine snow suppressed
+  int64_t rescued_pairs = 0;       // registered by the rescue search (map.registration.rescue_*)
   const double duration_s = source.left_info().duration_s;
   const double span_start_s = std::max(0.0, covered.start_s);
   ProgressReporter progress(args.segment ? source.span_duration_s() : duration_s,
@@ -449,6 +450,13 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
           map_fusion_ms += o.registration.fusion_ms;
           ++registration_counts[o.row["registration"].get<std::string>()];
           if (o.row.value("snow_removed", false)) ++snow_removed_pairs;
+          if (o.registration.rescued && o.registration.status == RegistrationStatus::kRegistered) {
+            ++rescued_pairs;
+            log->info(
+                "pair {}: registered by the rescue search ({} inliers, {:.0f} % of those "
+                "with a depth agree)",
+                o.pair_index, o.registration.inliers, 100 * o.registration.depth_agreement);
+          }
           if (config.run.snapshot_every_pairs > 0 &&
               rows.size() % config.run.snapshot_every_pairs == 0 && map.num_segments() > 0) {
             WriteMapSnapshot(args.out_dir, map.segment(0));
@@ -584,6 +592,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
   run["map"] = {
       {"segments", segments},
       {"registration", registration_counts},
+      {"rescued_registrations", rescued_pairs},
       {"joins", joins},
       {"map_bytes", map.map_bytes()},
       {"motion_stereo_points", map.motion_points()},

@@ -197,13 +197,13 @@ std::vector<LandmarkMatch> MatchToLandmarks(const cv::Mat& descriptors,
 }
 
 // Guided matching: each keypoint against the landmarks whose projection under the predicted
-// pose (rvec, tvec: cam_from_world) lies within `radius_px`; ratio test among those, and the
-// best descriptor distance at most `max_distance`. In keypoint order.
+// pose (rvec, tvec: cam_from_world), moved by `shift_px`, lies within `radius_px`; ratio test
+// among those, and the best descriptor distance at most `max_distance`. In keypoint order.
 std::vector<LandmarkMatch> GuidedLandmarkMatches(
     const std::vector<cv::Point2f>& keypoints_px, const cv::Mat& descriptors,
     const std::vector<cv::Point3d>& landmarks, const cv::Mat& train, int norm, const cv::Mat& rvec,
     const cv::Mat& tvec, const cv::Mat& k, const cv::Mat& dist, cv::Size image_size,
-    double radius_px, double ratio, double max_distance) {
+    double radius_px, double ratio, double max_distance, const cv::Point2d& shift_px = {0, 0}) {
   cv::Mat rotation;
   cv::Rodrigues(rvec, rotation);
   const cv::Matx33d r(rotation);
@@ -220,6 +220,7 @@ std::vector<LandmarkMatch> GuidedLandmarkMatches(
   if (front.empty()) return matches;
   std::vector<cv::Point2d> projected;
   cv::projectPoints(front, rvec, tvec, k, dist, projected);
+  for (cv::Point2d& p : projected) p += shift_px;
   // Buckets of radius_px: a keypoint's candidates are in its bucket and the 8 around it.
   const int cols = static_cast<int>(std::ceil(image_size.width / radius_px)) + 1;
   const int rows = static_cast<int>(std::ceil(image_size.height / radius_px)) + 1;
@@ -293,6 +294,10 @@ Status RegistrationOptions::Check() const {
       {CheckAtLeast("window_pairs", window_pairs, 1), CheckRange("ratio", ratio, 0.0, 1.0),
        CheckAtLeast("min_points", min_points, 4), CheckAtLeast("min_inliers", min_inliers, 4),
        CheckRange("fallback_radius_px", fallback_radius_px, 0.0, 10000.0),
+       CheckRange("rescue_radius_px", rescue_radius_px, 0.0, 10000.0),
+       CheckRange("rescue_search_px", rescue_search_px, 0.0, 10000.0),
+       CheckRange("min_depth_agreement", min_depth_agreement, 0.0, 1.0),
+       CheckAtLeast("min_depth_points", min_depth_points, 0),
        CheckAtLeast("max_skipped_pairs", max_skipped_pairs, 0),
        CheckPositive("ransac_threshold_px", ransac_threshold_px),
        CheckAtLeast("ransac_iterations", ransac_iterations, 1),
@@ -570,26 +575,75 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
   result->guided = guided;
   inliers = cv::Mat();
   bool solved = SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers);
-  if (!solved && o.fallback_radius_px > 0) {
-    const Eigen::Isometry3d predicted = PredictWorldFromLeft(pair.left_frame);
-    const PoseParams predicted_pose = ParamsFromWorldFromCam(predicted);
+  const Eigen::Isometry3d predicted = PredictWorldFromLeft(pair.left_frame);
+  const PoseParams predicted_pose = ParamsFromWorldFromCam(predicted);
+  const cv::Size image_size(c.image_width, c.image_height);
+  auto guided_by_prediction = [&](double radius_px, const cv::Point2d& shift_px) {
     rvec = (cv::Mat_<double>(3, 1) << predicted_pose[0], predicted_pose[1], predicted_pose[2]);
     tvec = (cv::Mat_<double>(3, 1) << predicted_pose[3], predicted_pose[4], predicted_pose[5]);
-    take(GuidedLandmarkMatches(pair.keypoints_px, pair.keypoint_descriptors, landmarks, train, norm,
-                               rvec, tvec, k, dist, cv::Size(c.image_width, c.image_height),
-                               o.fallback_radius_px, o.ratio,
-                               std::numeric_limits<double>::infinity()));
+    return GuidedLandmarkMatches(pair.keypoints_px, pair.keypoint_descriptors, landmarks, train,
+                                 norm, rvec, tvec, k, dist, image_size, radius_px, o.ratio,
+                                 std::numeric_limits<double>::infinity(), shift_px);
+  };
+  // A pose guided by the prediction is confirmed by the pair's own depths: where the inliers' own
+  // 3D points (stereo or dense) put their landmarks elsewhere, or too few have one, the matches
+  // may fit a wrong pose (snow, repeated texture), which would bend the map.
+  auto confirmed = [&]() {
+    if (pair.keypoint_in_left.empty() || o.min_depth_agreement <= 0) return true;
+    const Eigen::Isometry3d pose =
+        WorldFromCamFromParams({rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2),
+                                tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)});
+    int with_depth = 0, agreeing = 0;
+    for (int i = 0; i < inliers.rows; ++i) {
+      const cv::Vec3f& q = pair.keypoint_in_left[query[inliers.at<int>(i)]];
+      if (!std::isfinite(q[2])) continue;
+      ++with_depth;
+      const Eigen::Vector3d p(q[0], q[1], q[2]);
+      const Eigen::Vector3d& landmark = w.landmarks.at(match_id[inliers.at<int>(i)]).point_in_world;
+      agreeing += (pose * p - landmark).norm() <= o.max_track_disagreement * p.z();
+    }
+    result->depth_agreement = with_depth > 0 ? static_cast<double>(agreeing) / with_depth : 0.0;
+    return with_depth >= o.min_depth_points && result->depth_agreement >= o.min_depth_agreement;
+  };
+  if (!solved && o.fallback_radius_px > 0) {
+    take(guided_by_prediction(o.fallback_radius_px, {0, 0}));
     inliers = cv::Mat();
-    solved = SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers);
+    solved = SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers) && confirmed();
     if (solved) {
       result->landmark_matches = static_cast<int>(object.size());
       result->guided = true;
     }
   }
-  if (!solved) {
-    result->inliers = inliers.rows;
-    return false;
+  // The rescue searches around a moving prediction: with one pair in the window there is no
+  // velocity, and the miss is the whole step.
+  if (!solved && o.rescue_radius_px > 0 && w.pairs.size() >= 2) {
+    // The shift of the prediction with the most matches within the tight radius, the smallest on
+    // ties (grid order from the centre out).
+    const int steps = static_cast<int>(std::floor(o.rescue_search_px / o.rescue_radius_px));
+    std::vector<cv::Point2d> shifts;
+    for (int y = -steps; y <= steps; ++y) {
+      for (int x = -steps; x <= steps; ++x) shifts.emplace_back(x, y);
+    }
+    std::stable_sort(shifts.begin(), shifts.end(), [](const cv::Point2d& a, const cv::Point2d& b) {
+      return a.x * a.x + a.y * a.y < b.x * b.x + b.y * b.y;
+    });
+    std::vector<LandmarkMatch> best;
+    for (const cv::Point2d& shift : shifts) {
+      std::vector<LandmarkMatch> matches =
+          guided_by_prediction(o.rescue_radius_px, shift * o.rescue_radius_px);
+      if (matches.size() > best.size()) best = std::move(matches);
+    }
+    take(best);
+    inliers = cv::Mat();
+    solved = SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers) && confirmed();
+    if (solved) {
+      result->landmark_matches = static_cast<int>(object.size());
+      result->guided = true;
+      result->rescued = true;
+    }
   }
+  result->inliers = inliers.rows;
+  if (!solved) return false;
   cv::Mat rotation;
   cv::Rodrigues(rvec, rotation);
   Eigen::Matrix3d r;
@@ -600,7 +654,6 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
   cam_from_world.linear() = r;
   cam_from_world.translation() = t;
   *world_from_left = cam_from_world.inverse();
-  result->inliers = inliers.rows;
   landmark_of_keypoint->assign(pair.keypoints_px.size(), -1);
   for (int k = 0; k < inliers.rows; ++k) {
     const int kp = query[inliers.at<int>(k)];

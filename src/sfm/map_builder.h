@@ -75,6 +75,20 @@ struct RegistrationOptions {
   // projected within this radius, pixels: in turbid water the strongest keypoints are mostly marine
   // snow, so neither the seed nor all-against-all matching finds the floor. 0 turns it off.
   double fallback_radius_px = 40;
+  // When that finds no pose either (after a gap of a second: the prediction misses by tens of
+  // pixels, and a 40 px radius lets marine snow and repeated texture win the ratio test), and the
+  // window holds two pairs for a velocity, the prediction is shifted over a grid of steps of this
+  // radius, pixels, and the shift with the most matches within it is kept. 0 turns this rescue off.
+  double rescue_radius_px = 8;
+  // The rescue's shifts go up to this many pixels either way in x and y.
+  double rescue_search_px = 40;
+  // A pose of the fallback or the rescue is refused when fewer than min_depth_points of its
+  // inliers have a depth of their own, or fewer than this fraction of those put their landmark
+  // within max_track_disagreement of it: the matches then fit a wrong pose (snow, repeated
+  // texture), which would bend the map. 0 turns the check off.
+  double min_depth_agreement = 0.8;
+  // See min_depth_agreement.
+  int min_depth_points = 10;
 
   Status Check() const;
   template <typename V>
@@ -93,6 +107,10 @@ struct RegistrationOptions {
     v("guided_radius_px", guided_radius_px);
     v("guided_distance_quantile", guided_distance_quantile);
     v("fallback_radius_px", fallback_radius_px);
+    v("rescue_radius_px", rescue_radius_px);
+    v("rescue_search_px", rescue_search_px);
+    v("min_depth_agreement", min_depth_agreement);
+    v("min_depth_points", min_depth_points);
   }
 };
 
@@ -217,6 +235,8 @@ struct PairRegistration {
   int landmark_matches = 0;    // descriptor matches to landmarks
   bool guided = false;         // they came from guided matching (else every pair of descriptors)
   int inliers = 0;             // PnP inliers
+  bool rescued = false;        // registered by the rescue search (rescue_radius_px)
+  double depth_agreement = 1;  // fallback, rescue: of the inliers with a depth, those agreeing
   int track_joins = 0;         // points that joined an existing landmark
   int two_view_landmarks = 0;  // landmarks triangulated from this and the previous left image
   double register_ms = 0, bundle_ms = 0, fusion_ms = 0;

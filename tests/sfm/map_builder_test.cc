@@ -576,6 +576,9 @@ TEST_F(MapBuilderTest, UnrelatedPairIsLostAndStartsANewSegment) {
   obs.push_back(Observe(rig_, scene_, 3, 0.0, /*fresh_descriptors=*/true));
   MapOptions options;
   options.registration.max_skipped_pairs = 0;
+  // Fresh descriptors on the true keypoints: the rescue, guided by position within 8 px, would
+  // register them (rightly); these tests are about pairs that match nothing.
+  options.registration.rescue_radius_px = 0;
   const MapRun run = Feed(rig_, obs, options);
   ASSERT_EQ(run.results.size(), 4u);
   EXPECT_EQ(run.results[2].status, RegistrationStatus::kRegistered);
@@ -600,7 +603,9 @@ TEST_F(MapBuilderTest, UnregisterablePairIsSkippedAndTheNextJoinsTheSameSegment)
   std::vector<Observation> obs;
   for (int k = 0; k < 6; ++k)
     obs.push_back(Observe(rig_, scene_, k, 0.0, /*fresh_descriptors=*/k == 3));
-  const MapRun run = Feed(rig_, obs);
+  MapOptions options;
+  options.registration.rescue_radius_px = 0;  // as above
+  const MapRun run = Feed(rig_, obs, options);
   ASSERT_EQ(run.results.size(), 6u);
   EXPECT_EQ(run.results[3].status, RegistrationStatus::kSkipped);
   EXPECT_EQ(run.results[3].segment, -1);
@@ -620,6 +625,7 @@ TEST_F(MapBuilderTest, OneMoreUnregisterablePairThanMaySkipStartsANewSegment) {
     obs.push_back(Observe(rig_, scene_, k, 0.0, /*fresh_descriptors=*/k >= 2 && k <= 4));
   MapOptions options;
   options.registration.max_skipped_pairs = 2;
+  options.registration.rescue_radius_px = 0;  // as above
   const MapRun run = Feed(rig_, obs, options);
   EXPECT_EQ(run.results[2].status, RegistrationStatus::kSkipped);
   EXPECT_EQ(run.results[3].status, RegistrationStatus::kSkipped);
@@ -797,6 +803,7 @@ TEST_F(MapBuilderTest, SnowTwinsDefeatMatchingUnlessTheFallbackSearchesNearThePr
   }
   MapOptions off;
   off.registration.fallback_radius_px = 0;
+  off.registration.rescue_radius_px = 0;
   const MapRun without = Feed(rig_, obs, off);
   EXPECT_EQ(without.results[1].status, RegistrationStatus::kRegistered);
   EXPECT_EQ(without.results[2].status, RegistrationStatus::kSkipped);
@@ -816,6 +823,110 @@ TEST_F(MapBuilderTest, SnowTwinsDefeatMatchingUnlessTheFallbackSearchesNearThePr
   }
   ASSERT_EQ(with.builder->segment(0).pairs.size(), obs.size());
   EXPECT_LT(PoseErrorsOf(with.builder->segment(0), scene_).worst_position_m, 0.002);
+}
+
+// Marine snow next to the floor: every keypoint gets a twin `min_px` to `max_px` from it in a
+// random direction (same descriptor plus noise, no depth), ahead of it in keypoint order, so any
+// search radius that reaches the twin pairs the landmark with it first. Weaker than any floor
+// keypoint, so the seed of guided matching never takes them.
+void AddNearbySnow(Observation* o, double min_px, double max_px) {
+  PairObservation& pair = o->pair;
+  const int n = static_cast<int>(pair.keypoints_px.size());
+  cv::Mat noise(n, pair.keypoint_descriptors.cols, CV_32F);
+  cv::RNG rng(11 + static_cast<uint64_t>(pair.pair_index));
+  rng.fill(noise, cv::RNG::NORMAL, 0.0, 0.01);
+  std::vector<cv::Point2f> px;
+  for (int i = 0; i < n; ++i) {
+    const double angle = rng.uniform(0.0, 2 * M_PI), r = rng.uniform(min_px, max_px);
+    px.push_back(pair.keypoints_px[i] + cv::Point2f(static_cast<float>(r * std::cos(angle)),
+                                                    static_cast<float>(r * std::sin(angle))));
+  }
+  cv::Mat descriptors;
+  cv::vconcat(pair.keypoint_descriptors + noise, pair.keypoint_descriptors, descriptors);
+  pair.keypoint_descriptors = descriptors;
+  auto prepend = [](auto front, auto& v) {
+    front.insert(front.end(), v.begin(), v.end());
+    v = std::move(front);
+  };
+  prepend(px, pair.keypoints_px);
+  prepend(std::vector<float>(n, 0.001f), pair.keypoint_response);
+  prepend(std::vector<cv::Vec3b>(n, cv::Vec3b(255, 255, 255)), pair.keypoint_colors);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  prepend(std::vector<cv::Vec3f>(n, cv::Vec3f(nan, nan, nan)), pair.keypoint_in_left);
+  for (int& kp : pair.point_keypoint) kp += n;
+  prepend(std::vector<int>(o->scene_point_of_keypoint.begin(), o->scene_point_of_keypoint.end()),
+          o->scene_point_of_keypoint);
+}
+
+// After a gap the constant-velocity prediction misses by tens of pixels, and snow twins lie
+// within tens of pixels of the floor's keypoints (and, brighter, anywhere, which defeats the
+// seed and the exhaustive search as above). Pairs 3 on come 6 frames late for the usual 0.3 m
+// steps of 30 frames: the prediction from pairs 1 and 2 puts pair 3 6 cm too far, about 23 px at
+// 2 m, so that its keypoints and their twins all lie within the fallback's 40 px.
+std::vector<Observation> LateSnowyPairs(const StereoRig& rig, const Scene& scene) {
+  std::vector<Observation> obs;
+  for (int k = 0; k < 6; ++k) {
+    obs.push_back(Observe(rig, scene, k, 0.3));
+    if (k < 3) continue;
+    obs.back().pair.left_frame += 6;
+    AddNearbySnow(&obs.back(), 14, 17);
+    AddSnow(&obs.back(), rig.calibration().image_width, rig.calibration().image_height);
+  }
+  return obs;
+}
+
+// Pair `k` registered within 2 mm of the truth.
+bool RegisteredNearTheTruth(const MapRun& run, const Scene& scene, int k) {
+  if (run.results[k].status != RegistrationStatus::kRegistered) return false;
+  for (const MapPair& p : run.builder->segment(0).pairs) {
+    if (p.pair_index != k) continue;
+    const Eigen::Isometry3d truth = scene.world_from_left[0].inverse() * scene.world_from_left[k];
+    return (p.world_from_left.translation() - truth.translation()).norm() < 0.002;
+  }
+  return false;
+}
+
+// The 40 px fallback takes the near twins (a pose of twins without depth, refused), a tight radius
+// around the prediction misses the floor, and the tight radius searched over shifts of the
+// prediction (the rescue) finds it.
+TEST_F(MapBuilderTest, RescueSearchesShiftsOfAMissedPredictionWithATightRadius) {
+  const std::vector<Observation> obs = LateSnowyPairs(rig_, scene_);
+  MapOptions off;
+  off.registration.rescue_radius_px = 0;
+  EXPECT_FALSE(RegisteredNearTheTruth(Feed(rig_, obs, off), scene_, 3));
+  MapOptions unshifted;
+  unshifted.registration.rescue_search_px = 0;
+  EXPECT_FALSE(RegisteredNearTheTruth(Feed(rig_, obs, unshifted), scene_, 3));
+
+  const MapRun rescued = Feed(rig_, obs, MapOptions{});  // 8 px, shifts up to 40 px
+  ASSERT_EQ(rescued.builder->num_segments(), 1);
+  ASSERT_EQ(rescued.builder->segment(0).pairs.size(), obs.size());
+  EXPECT_TRUE(RegisteredNearTheTruth(rescued, scene_, 3));
+  EXPECT_TRUE(rescued.results[3].rescued);
+  EXPECT_GT(rescued.results[3].inliers, 300);
+  EXPECT_GT(rescued.results[3].depth_agreement, 0.9);
+  for (size_t k = 3; k < obs.size(); ++k) {
+    EXPECT_EQ(rescued.results[k].status, RegistrationStatus::kRegistered) << "pair " << k;
+  }
+  EXPECT_LT(PoseErrorsOf(rescued.builder->segment(0), scene_).worst_position_m, 0.002);
+}
+
+// A pose whose inliers' own depths put their landmarks elsewhere is refused: here pair 3's depths
+// are 10 % too long (more than max_track_disagreement's 3 %), as if its matches fitted a wrong
+// pose, so even the rescue's right pose is refused.
+TEST_F(MapBuilderTest, RescuedPoseIsRefusedWhereThePairsOwnDepthsDisagree) {
+  std::vector<Observation> obs = LateSnowyPairs(rig_, scene_);
+  for (cv::Vec3f& p : obs[3].pair.keypoint_in_left) p *= 1.1f;
+  const MapRun refused = Feed(rig_, obs, MapOptions{});
+  EXPECT_EQ(refused.results[3].status, RegistrationStatus::kSkipped);
+  EXPECT_LT(refused.results[3].depth_agreement, 0.5);
+  // Unchecked, the fallback's pose of twins (no depths to check it) is taken, far from the truth.
+  MapOptions unchecked;
+  unchecked.registration.min_depth_agreement = 0;
+  const MapRun accepted = Feed(rig_, obs, unchecked);
+  EXPECT_EQ(accepted.results[3].status, RegistrationStatus::kRegistered);
+  EXPECT_FALSE(accepted.results[3].rescued);
+  EXPECT_FALSE(RegisteredNearTheTruth(accepted, scene_, 3));
 }
 
 TEST_F(MapBuilderTest, PairWithTooFewPointsIsNotInTheMap) {
