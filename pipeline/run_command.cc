@@ -450,7 +450,7 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
           map_fusion_ms += o.registration.fusion_ms;
           ++registration_counts[o.row["registration"].get<std::string>()];
           if (o.row.value("snow_removed", false)) ++snow_removed_pairs;
-          if (o.registration.rescued && o.registration.status == RegistrationStatus::kRegistered) {
+          if (o.registration.rescued) {
             ++rescued_pairs;
             log->info(
                 "pair {}: registered by the rescue search ({} inliers, {:.0f} % of those "

@@ -575,85 +575,93 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
   result->guided = guided;
   inliers = cv::Mat();
   bool solved = SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers);
-  const Eigen::Isometry3d predicted = PredictWorldFromLeft(pair.left_frame);
-  const PoseParams predicted_pose = ParamsFromWorldFromCam(predicted);
-  const cv::Size image_size(c.image_width, c.image_height);
-  auto guided_by_prediction = [&](double radius_px, const cv::Point2d& shift_px) {
-    rvec = (cv::Mat_<double>(3, 1) << predicted_pose[0], predicted_pose[1], predicted_pose[2]);
-    tvec = (cv::Mat_<double>(3, 1) << predicted_pose[3], predicted_pose[4], predicted_pose[5]);
-    return GuidedLandmarkMatches(pair.keypoints_px, pair.keypoint_descriptors, landmarks, train,
-                                 norm, rvec, tvec, k, dist, image_size, radius_px, o.ratio,
-                                 std::numeric_limits<double>::infinity(), shift_px);
+  // The pose rvec / tvec give, and whether a keypoint's own 3D point (stereo or dense) lies
+  // within max_track_disagreement of a landmark under it.
+  auto world_from_left_of = [&]() {
+    cv::Mat rotation;
+    cv::Rodrigues(rvec, rotation);
+    Eigen::Matrix3d r;
+    Eigen::Vector3d t;
+    cv::cv2eigen(rotation, r);
+    cv::cv2eigen(tvec, t);
+    Eigen::Isometry3d cam_from_world = Eigen::Isometry3d::Identity();
+    cam_from_world.linear() = r;
+    cam_from_world.translation() = t;
+    return Eigen::Isometry3d(cam_from_world.inverse());
   };
-  // A pose guided by the prediction is confirmed by the pair's own depths: where the inliers' own
-  // 3D points (stereo or dense) put their landmarks elsewhere, or too few have one, the matches
-  // may fit a wrong pose (snow, repeated texture), which would bend the map.
-  auto confirmed = [&]() {
-    if (pair.keypoint_in_left.empty() || o.min_depth_agreement <= 0) return true;
-    const Eigen::Isometry3d pose =
-        WorldFromCamFromParams({rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2),
-                                tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)});
-    int with_depth = 0, agreeing = 0;
-    for (int i = 0; i < inliers.rows; ++i) {
-      const cv::Vec3f& q = pair.keypoint_in_left[query[inliers.at<int>(i)]];
-      if (!std::isfinite(q[2])) continue;
-      ++with_depth;
-      const Eigen::Vector3d p(q[0], q[1], q[2]);
-      const Eigen::Vector3d& landmark = w.landmarks.at(match_id[inliers.at<int>(i)]).point_in_world;
-      agreeing += (pose * p - landmark).norm() <= o.max_track_disagreement * p.z();
-    }
-    result->depth_agreement = with_depth > 0 ? static_cast<double>(agreeing) / with_depth : 0.0;
-    return with_depth >= o.min_depth_points && result->depth_agreement >= o.min_depth_agreement;
+  auto agrees = [&](const cv::Vec3f& q, int64_t id, const Eigen::Isometry3d& pose) {
+    const Eigen::Vector3d p(q[0], q[1], q[2]);
+    return (pose * p - w.landmarks.at(id).point_in_world).norm() <=
+           o.max_track_disagreement * p.z();
   };
-  if (!solved && o.fallback_radius_px > 0) {
-    take(guided_by_prediction(o.fallback_radius_px, {0, 0}));
-    inliers = cv::Mat();
-    solved = SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers) && confirmed();
-    if (solved) {
-      result->landmark_matches = static_cast<int>(object.size());
-      result->guided = true;
+  if (!solved) {
+    const PoseParams predicted = ParamsFromWorldFromCam(PredictWorldFromLeft(pair.left_frame));
+    const cv::Size image_size(c.image_width, c.image_height);
+    auto guided_by_prediction = [&](double radius_px, const cv::Point2d& shift_px) {
+      rvec = (cv::Mat_<double>(3, 1) << predicted[0], predicted[1], predicted[2]);
+      tvec = (cv::Mat_<double>(3, 1) << predicted[3], predicted[4], predicted[5]);
+      return GuidedLandmarkMatches(pair.keypoints_px, pair.keypoint_descriptors, landmarks, train,
+                                   norm, rvec, tvec, k, dist, image_size, radius_px, o.ratio,
+                                   std::numeric_limits<double>::infinity(), shift_px);
+    };
+    // A pose guided by the prediction is confirmed by the pair's own depths: where the inliers'
+    // own 3D points put their landmarks elsewhere, or too few have one, the matches may fit a
+    // wrong pose (snow, repeated texture), which would bend the map.
+    auto confirmed = [&]() {
+      if (pair.keypoint_in_left.empty() || o.min_depth_agreement <= 0) return true;
+      const Eigen::Isometry3d pose = world_from_left_of();
+      int with_depth = 0, agreeing = 0;
+      for (int i = 0; i < inliers.rows; ++i) {
+        const cv::Vec3f& q = pair.keypoint_in_left[query[inliers.at<int>(i)]];
+        if (!std::isfinite(q[2])) continue;
+        ++with_depth;
+        agreeing += agrees(q, match_id[inliers.at<int>(i)], pose);
+      }
+      result->depth_agreement = with_depth > 0 ? static_cast<double>(agreeing) / with_depth : 0.0;
+      return with_depth >= o.min_depth_points && result->depth_agreement >= o.min_depth_agreement;
+    };
+    if (o.fallback_radius_px > 0) {
+      take(guided_by_prediction(o.fallback_radius_px, {0, 0}));
+      inliers = cv::Mat();
+      solved = SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers) && confirmed();
+      if (solved) {
+        result->landmark_matches = static_cast<int>(object.size());
+        result->guided = true;
+      }
     }
-  }
-  // The rescue searches around a moving prediction: with one pair in the window there is no
-  // velocity, and the miss is the whole step.
-  if (!solved && o.rescue_radius_px > 0 && w.pairs.size() >= 2) {
-    // The shift of the prediction with the most matches within the tight radius, the smallest on
-    // ties (grid order from the centre out).
-    const int steps = static_cast<int>(std::floor(o.rescue_search_px / o.rescue_radius_px));
-    std::vector<cv::Point2d> shifts;
-    for (int y = -steps; y <= steps; ++y) {
-      for (int x = -steps; x <= steps; ++x) shifts.emplace_back(x, y);
-    }
-    std::stable_sort(shifts.begin(), shifts.end(), [](const cv::Point2d& a, const cv::Point2d& b) {
-      return a.x * a.x + a.y * a.y < b.x * b.x + b.y * b.y;
-    });
-    std::vector<LandmarkMatch> best;
-    for (const cv::Point2d& shift : shifts) {
-      std::vector<LandmarkMatch> matches =
-          guided_by_prediction(o.rescue_radius_px, shift * o.rescue_radius_px);
-      if (matches.size() > best.size()) best = std::move(matches);
-    }
-    take(best);
-    inliers = cv::Mat();
-    solved = SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers) && confirmed();
-    if (solved) {
-      result->landmark_matches = static_cast<int>(object.size());
-      result->guided = true;
-      result->rescued = true;
+    // The rescue searches around a moving prediction: with one pair in the window there is no
+    // velocity, and the miss is the whole step.
+    if (!solved && o.rescue_radius_px > 0 && w.pairs.size() >= 2) {
+      // The shift of the prediction with the most matches within the tight radius, the smallest
+      // on ties (grid order from the centre out).
+      const int steps = static_cast<int>(std::floor(o.rescue_search_px / o.rescue_radius_px));
+      std::vector<cv::Point2d> shifts;
+      for (int y = -steps; y <= steps; ++y) {
+        for (int x = -steps; x <= steps; ++x) shifts.emplace_back(x, y);
+      }
+      std::stable_sort(shifts.begin(), shifts.end(),
+                       [](const cv::Point2d& a, const cv::Point2d& b) {
+                         return a.x * a.x + a.y * a.y < b.x * b.x + b.y * b.y;
+                       });
+      std::vector<LandmarkMatch> best;
+      for (const cv::Point2d& shift : shifts) {
+        std::vector<LandmarkMatch> matches =
+            guided_by_prediction(o.rescue_radius_px, shift * o.rescue_radius_px);
+        if (matches.size() > best.size()) best = std::move(matches);
+      }
+      take(best);
+      inliers = cv::Mat();
+      solved = SolvePose(object, image, k, dist, o, &rvec, &tvec, &inliers) && confirmed();
+      if (solved) {
+        result->landmark_matches = static_cast<int>(object.size());
+        result->guided = true;
+        result->rescued = true;
+      }
     }
   }
   result->inliers = inliers.rows;
   if (!solved) return false;
-  cv::Mat rotation;
-  cv::Rodrigues(rvec, rotation);
-  Eigen::Matrix3d r;
-  Eigen::Vector3d t;
-  cv::cv2eigen(rotation, r);
-  cv::cv2eigen(tvec, t);
-  Eigen::Isometry3d cam_from_world = Eigen::Isometry3d::Identity();
-  cam_from_world.linear() = r;
-  cam_from_world.translation() = t;
-  *world_from_left = cam_from_world.inverse();
+  *world_from_left = world_from_left_of();
   landmark_of_keypoint->assign(pair.keypoints_px.size(), -1);
   for (int k = 0; k < inliers.rows; ++k) {
     const int kp = query[inliers.at<int>(k)];
@@ -666,12 +674,7 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
       if (options_.two_view.join_depthless_inliers) (*landmark_of_keypoint)[kp] = id;
       continue;
     }
-    const Eigen::Vector3d p(q[0], q[1], q[2]);
-    if ((*world_from_left * p - w.landmarks.at(id).point_in_world).norm() >
-        options_.registration.max_track_disagreement * p.z()) {
-      continue;
-    }
-    (*landmark_of_keypoint)[kp] = id;
+    if (agrees(q, id, *world_from_left)) (*landmark_of_keypoint)[kp] = id;
   }
   return true;
 }
