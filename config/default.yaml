@@ -304,6 +304,24 @@ propagation:
   min_uniqueness_margin: 0.05
 
 # Stereo rectification and point undistortion.
+plane_smoothing:
+  # Average the refined disparities of points on locally flat patches with their neighbours'
+  # plane (calibrated pairs with filters.subpixel); rough patches and depth edges keep their own.
+  enabled: true
+  # Neighbours are the other points within this distance in the rectified left image, pixels.
+  radius_px: 20
+  # Fewest neighbours (after dropping outliers) that make a plane.
+  min_neighbours: 8
+  # Neighbours farther from their plane than this many robust standard deviations are dropped
+  # and the plane fitted again.
+  outlier_sigmas: 3
+  # Largest RMS residual of the kept neighbours about their plane, pixels: rougher is relief.
+  max_plane_rms_px: 0.05
+  # A point farther from its neighbours' plane than this many of their RMS residuals keeps its
+  # disparity (another surface, or wrong).
+  max_deviation_sigmas: 3
+  # The residual scale above is at least this, pixels.
+  min_sigma_px: 0.02
 rectification:
   # cv::stereoRectify free scaling: 0 keeps only valid pixels, 1 keeps every source pixel, -1 is
   # OpenCV's default (no scaling).

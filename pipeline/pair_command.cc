@@ -86,6 +86,11 @@ nlohmann::json PairStatsJson(const PairResult& r) {
                       {"not_unique", r.propagation.not_unique},
                       {"rejected", rejected},
                       {"matches", r.propagation.matches.size()}};
+  nlohmann::json smoothing = nlohmann::json::object();
+  for (const auto& entry : EnumNames(SmoothingStatus{})) {
+    smoothing[entry.name] = r.plane_smoothing.count(entry.value);
+  }
+  j["plane_smoothing"] = smoothing;
   nlohmann::json by_status = nlohmann::json::object();
   std::vector<double> errors;
   for (const auto& entry : EnumNames(PointStatus{})) {
@@ -108,10 +113,14 @@ nlohmann::json PairStatsJson(const PairResult& r) {
                {"dropped_relative_edge", r.mesh.dropped_relative_edge},
                {"dropped_steep", r.mesh.dropped_steep}};
   const PairTimings& t = r.timings;
-  j["time_ms"] = {
-      {"enhance", t.enhance_ms}, {"detect", t.detect_ms},       {"match", t.match_ms},
-      {"filter", t.filter_ms},   {"propagate", t.propagate_ms}, {"triangulate", t.triangulate_ms},
-      {"mesh", t.mesh_ms}};
+  j["time_ms"] = {{"enhance", t.enhance_ms},
+                  {"detect", t.detect_ms},
+                  {"match", t.match_ms},
+                  {"filter", t.filter_ms},
+                  {"propagate", t.propagate_ms},
+                  {"smooth", t.smooth_ms},
+                  {"triangulate", t.triangulate_ms},
+                  {"mesh", t.mesh_ms}};
   return j;
 }
 

@@ -442,6 +442,8 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
           total_time.detect_ms += o.timings.detect_ms;
           total_time.match_ms += o.timings.match_ms;
           total_time.filter_ms += o.timings.filter_ms;
+          total_time.propagate_ms += o.timings.propagate_ms;
+          total_time.smooth_ms += o.timings.smooth_ms;
           total_time.triangulate_ms += o.timings.triangulate_ms;
           total_time.mesh_ms += o.timings.mesh_ms;
           dense_ms += o.dense_ms;
@@ -582,6 +584,8 @@ RunStatus RunDive(const RunCommandArgs& args, const Config& config) {
                     {"detect", total_time.detect_ms},
                     {"match", total_time.match_ms},
                     {"filter", total_time.filter_ms},
+                    {"propagate", total_time.propagate_ms},
+                    {"smooth", total_time.smooth_ms},
                     {"triangulate", total_time.triangulate_ms},
                     {"mesh", total_time.mesh_ms},
                     {"dense", dense_ms},

@@ -27,7 +27,7 @@ add_dependencies(cli_test reefmesh)
 
 # Per-pair pipeline layers (issue 3). Each list is owned by that layer's author.
 set(FEATURES_TEST_SOURCES features/detect_test.cc features/match_test.cc features/opencv_sift_test.cc features/outlier_rule_test.cc)
-set(GEOMETRY_TEST_SOURCES geometry/stereo_rig_test.cc geometry/triangulation_test.cc geometry/match_filter_test.cc geometry/subpixel_test.cc geometry/propagation_test.cc geometry/middlebury_test.cc geometry/dense_stereo_test.cc geometry/motion_stereo_test.cc geometry/vertical_alignment_test.cc)
+set(GEOMETRY_TEST_SOURCES geometry/stereo_rig_test.cc geometry/triangulation_test.cc geometry/match_filter_test.cc geometry/subpixel_test.cc geometry/propagation_test.cc geometry/plane_smoothing_test.cc geometry/middlebury_test.cc geometry/dense_stereo_test.cc geometry/motion_stereo_test.cc geometry/vertical_alignment_test.cc)
 set(MESH_TEST_SOURCES mesh/delaunay_surface_test.cc mesh/reef_metrics_test.cc mesh/preview_test.cc mesh/height_map_test.cc)
 reefmesh_test(features_test SOURCES ${FEATURES_TEST_SOURCES} DEPS reefmesh_features opencv_imgcodecs)
 reefmesh_test(geometry_test SOURCES ${GEOMETRY_TEST_SOURCES} DEPS reefmesh_geometry opencv_imgcodecs)

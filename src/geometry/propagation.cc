@@ -8,46 +8,11 @@
 #include <optional>
 
 #include "geometry/dense_stereo.h"
+#include "geometry/point_grid.h"
 #include "util/check.h"
 
 namespace reefmesh {
 namespace {
-
-// Seeds binned on a square grid over the image, so that a query looks at its 3x3 cells only.
-// Points are in frame coordinates, `origin` apart from the image's.
-class SeedGrid {
- public:
-  SeedGrid(cv::Size image, cv::Point2d origin, double cell) : origin_(origin), cell_(cell) {
-    cols_ = static_cast<int>(std::ceil(image.width / cell)) + 1;
-    rows_ = static_cast<int>(std::ceil(image.height / cell)) + 1;
-    cells_.resize(static_cast<size_t>(cols_) * rows_);
-  }
-  void Add(const cv::Point2d& p, int index) {
-    if (!(p.x + origin_.x >= 0 && p.y + origin_.y >= 0)) return;  // NaN or off the image
-    cells_[Row(p.y) * cols_ + Col(p.x)].push_back(index);
-  }
-  template <typename F>
-  void ForNear(const cv::Point2d& p, F f) const {
-    const int cx = Col(p.x), cy = Row(p.y);
-    for (int gy = std::max(0, cy - 1); gy <= std::min(rows_ - 1, cy + 1); ++gy) {
-      for (int gx = std::max(0, cx - 1); gx <= std::min(cols_ - 1, cx + 1); ++gx) {
-        for (int i : cells_[gy * cols_ + gx]) f(i);
-      }
-    }
-  }
-
- private:
-  int Col(double x) const {
-    return std::clamp(static_cast<int>((x + origin_.x) / cell_), 0, cols_ - 1);
-  }
-  int Row(double y) const {
-    return std::clamp(static_cast<int>((y + origin_.y) / cell_), 0, rows_ - 1);
-  }
-  cv::Point2d origin_;
-  double cell_;
-  int cols_ = 0, rows_ = 0;
-  std::vector<std::vector<int>> cells_;
-};
 
 // A predicted disparity at a corner and its change per pixel along x and y there.
 struct Prediction {
@@ -205,7 +170,7 @@ PropagationResult PropagateMatches(const RectifiedPair& pair,
   // image coordinates, pair.origin apart): a corner accepted in one round seeds the next.
   std::vector<cv::Point2d> points = seed_left_rect;
   std::vector<double> disparity = seed_disparity_px;
-  SeedGrid grid(pair.left.size(), pair.origin, options.max_seed_distance_px);
+  PointGrid grid(pair.left.size(), pair.origin, options.max_seed_distance_px);
   for (size_t i = 0; i < points.size(); ++i) grid.Add(points[i], static_cast<int>(i));
 
   std::vector<cv::Point2f> found;

@@ -58,6 +58,7 @@ Status PairOptions::Check() const {
       {"outlier_rule.", outlier_rule.Check()},
       {"filters.", filters.Check()},
       {"propagation.", propagation.Check()},
+      {"plane_smoothing.", plane_smoothing.Check()},
       {"rectification.", rectification.Check()},
       {"triangulate.", triangulate.Check()},
       {"mesh.", mesh.Check()},
@@ -132,6 +133,7 @@ void AddTimings(const PairTimings& other, PairTimings& t) {
   t.match_ms += other.match_ms;
   t.filter_ms += other.filter_ms;
   t.propagate_ms += other.propagate_ms;
+  t.smooth_ms += other.smooth_ms;
   t.triangulate_ms += other.triangulate_ms;
   t.mesh_ms += other.mesh_ms;
 }
@@ -280,6 +282,26 @@ PairResult ReconstructFromFeatures(const cv::Mat& left, const cv::Mat& right,
     for (const cv::Point2d& p : rig->RectifiedToRight(right_rect)) r.right_px.push_back(p);
     r.triangulated_match.resize(r.left_px.size(), -1);
     r.timings.propagate_ms = t_prop.ElapsedMs();
+  }
+
+  if (options.plane_smoothing.enabled && options.filters.subpixel.enabled) {
+    StageTimer t_smooth;
+    // In rectified pixels, where disparity is along rows; only the right points it changes move.
+    const std::vector<cv::Point2d> left_rect = rig->LeftToRectified(r.left_px);
+    std::vector<cv::Point2d> right_rect = rig->RightToRectified(r.right_px);
+    std::vector<double> disparity(left_rect.size());
+    for (size_t i = 0; i < left_rect.size(); ++i) disparity[i] = left_rect[i].x - right_rect[i].x;
+    r.plane_smoothing = SmoothDisparityPlanes(left_rect, disparity, options.plane_smoothing);
+    std::vector<size_t> moved;
+    std::vector<cv::Point2d> moved_rect;
+    for (size_t i = 0; i < left_rect.size(); ++i) {
+      if (r.plane_smoothing.status[i] != SmoothingStatus::kSmoothed) continue;
+      moved.push_back(i);
+      moved_rect.emplace_back(left_rect[i].x - r.plane_smoothing.disparity_px[i], right_rect[i].y);
+    }
+    const std::vector<cv::Point2d> moved_px = rig->RectifiedToRight(moved_rect);
+    for (size_t k = 0; k < moved.size(); ++k) r.right_px[moved[k]] = moved_px[k];
+    r.timings.smooth_ms = t_smooth.ElapsedMs();
   }
 
   StageTimer t_tri;

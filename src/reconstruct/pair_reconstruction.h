@@ -15,6 +15,7 @@
 #include "features/match.h"
 #include "features/outlier_rule.h"
 #include "geometry/match_filter.h"
+#include "geometry/plane_smoothing.h"
 #include "geometry/propagation.h"
 #include "geometry/stereo_rig.h"
 #include "geometry/triangulation.h"
@@ -39,6 +40,9 @@ struct PairOptions {
   GeometricFilterOptions filters;
   // Corner matches propagated from the filtered matches (calibrated, with sub-pixel refinement).
   PropagationOptions propagation;
+  // Refined disparities on locally flat patches averaged with their neighbours' plane
+  // (calibrated, with sub-pixel refinement).
+  PlaneSmoothingOptions plane_smoothing;
   // Stereo rectification and point undistortion.
   RectificationOptions rectification;
   // Triangulation and per-point acceptance.
@@ -55,6 +59,7 @@ struct PairOptions {
     v("outlier_rule", outlier_rule);
     v("filters", filters);
     v("propagation", propagation);
+    v("plane_smoothing", plane_smoothing);
     v("rectification", rectification);
     v("triangulate", triangulate);
     v("mesh", mesh);
@@ -79,7 +84,7 @@ constexpr std::span<const EnumName<PairStatus>> EnumNames(PairStatus) { return k
 // Wall time per stage, milliseconds.
 struct PairTimings {
   double enhance_ms = 0, detect_ms = 0, match_ms = 0, filter_ms = 0, propagate_ms = 0,
-         triangulate_ms = 0, mesh_ms = 0;
+         smooth_ms = 0, triangulate_ms = 0, mesh_ms = 0;
 };
 
 struct PairResult {
@@ -95,6 +100,7 @@ struct PairResult {
   // Index into matching.matches of each triangulated point; -1 for a propagated one.
   std::vector<int> triangulated_match;
   PropagationResult propagation;      // corner matches added after the filters
+  PlaneSmoothingResult plane_smoothing;  // of every triangulated point's disparity; empty if off
   std::vector<cv::Point2d> left_px;   // left image position of each triangulated point
   std::vector<cv::Point2d> right_px;  // right image position (refined) of each point
   TriangulationResult triangulation;  // one per filter survivor

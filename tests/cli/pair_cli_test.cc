@@ -81,7 +81,8 @@ TEST(PairCliTest, CalibratedPairWritesPointsMeshMatchesAndStats) {
   EXPECT_TRUE(stats["time_ms"].contains("detect"));
   // The total runs from reading the images to writing the outputs: it holds every stage.
   double stages_ms = 0;
-  for (const char* k : {"read", "enhance", "detect", "match", "filter", "triangulate", "mesh", "write"})
+  for (const char* k : {"read", "enhance", "detect", "match", "filter", "propagate", "smooth",
+                        "triangulate", "mesh", "write"})
     stages_ms += stats["time_ms"][k].get<double>();
   EXPECT_GE(stats["time_ms"]["total"].get<double>(), stages_ms);
   EXPECT_FALSE(stats["software"]["version"].get<std::string>().empty());

@@ -91,16 +91,30 @@ TEST_P(MiddleburyPairTest, DefaultPipelineMatchesGroundTruthDepth) {
   EXPECT_GE(s.points, 100);
   if (pair.name == "tsukuba") {
     EXPECT_GE(share1px, 0.95);  // whole-pixel ground truth only
-  } else if (pair.name == "venus") {
-    // Goal 0.5% median is not met yet (0.584% measured since the sheared propagation windows,
-    // 0.70% before): guard against regressions only.
-    std::printf("[ pair     ] venus median goal 0.5%%: %s\n",
-                s.median_error <= 0.005 ? "met" : "NOT met");
-    EXPECT_LE(s.median_error, 0.0062);
-    EXPECT_GE(share5, 0.98);
   } else {
     EXPECT_LE(s.median_error, 0.005);
     EXPECT_GE(share5, 0.98);
+  }
+}
+
+// Plane smoothing (docs/pair.md, session 25) averages noise on flat patches and leaves relief
+// alone: on Venus (planes) it lowers the median error, on Teddy and Cones (curved, many edges) it
+// must not raise it; it moves disparities only, so the points are the same.
+TEST(PairReconstructionTest, PlaneSmoothingHelpsPlanesAndDoesNotHurtRelief) {
+  PairOptions off;
+  off.plane_smoothing.enabled = false;
+  for (const StereoPair& pair : testing::MiddleburyPairs()) {
+    if (pair.name == "tsukuba") continue;  // whole-pixel ground truth cannot tell
+    const DepthScore with = RunScene(pair, PairOptions{});
+    const DepthScore without = RunScene(pair, off);
+    std::printf("[ smooth   ] %-6s median %.3f%% -> %.3f%%\n", pair.name.c_str(),
+                100 * without.median_error, 100 * with.median_error);
+    EXPECT_EQ(with.points, without.points) << pair.name;
+    if (pair.name == "venus") {
+      EXPECT_LT(with.median_error, without.median_error - 0.0001);
+    } else {
+      EXPECT_LE(with.median_error, without.median_error + 0.00002) << pair.name;
+    }
   }
 }
 
