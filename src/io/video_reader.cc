@@ -71,16 +71,64 @@ void ConvertToBgr(const AVFrame* f, std::unique_ptr<SwsContext, SwsDeleter>* sws
   sws_scale(sws->get(), f->data, f->linesize, 0, f->height, dst, dst_stride);
 }
 
-// Moves the decoder's frame into a shared, immutable picture.
-DecodedPicture TakePicture(AVFrame* decoded) {
-  AVFrame* f = av_frame_alloc();
-  if (f == nullptr) throw std::bad_alloc();
-  av_frame_move_ref(f, decoded);
-  return DecodedPicture(std::shared_ptr<const AVFrame>(f, [](const AVFrame* p) {
-    AVFrame* q = const_cast<AVFrame*>(p);
-    av_frame_free(&q);
-  }));
-}
+// Buffers for the pictures a reader hands out, one pool for all of its chapters. A picture is
+// not a reference into the decoder's own pool: that pool is freed only once every frame taken
+// from it is released, and until then it keeps each returned buffer, so the frames a caller keeps
+// across a chapter change (the source's selection window) would hold the old decoder's whole pool
+// while the next chapter's decoder fills a new one (about 70 frames more at each change of a
+// 1280x720 joined dive, docs/run.md session 25). Copying into buffers of one pool that outlives
+// the chapters costs about a tenth of the decoding and keeps the count of buffers flat;
+// separately allocated copies fragment the heap instead (70 MB more peak RSS).
+class PicturePool {
+ public:
+  PicturePool() = default;
+  PicturePool(const PicturePool&) = delete;
+  PicturePool& operator=(const PicturePool&) = delete;
+  // Frees the pool once the last picture taken from it is released.
+  ~PicturePool() { av_buffer_pool_uninit(&pool_); }
+
+  // Copies the decoder's frame into a shared, immutable picture and releases the decoder's.
+  DecodedPicture Take(AVFrame* decoded, const std::string& path) {
+    const auto format = static_cast<AVPixelFormat>(decoded->format);
+    if (pool_ == nullptr || format != format_ || decoded->width != width_ ||
+        decoded->height != height_) {
+      av_buffer_pool_uninit(&pool_);  // pictures of the old size keep theirs until released
+      const int size = av_image_get_buffer_size(format, decoded->width, decoded->height, kAlign);
+      if (size < 0) Fail(path, size);
+      pool_ = av_buffer_pool_init(static_cast<size_t>(size), av_buffer_alloc);
+      if (pool_ == nullptr) throw std::bad_alloc();
+      format_ = format, width_ = decoded->width, height_ = decoded->height;
+    }
+    AVFrame* f = av_frame_alloc();
+    if (f == nullptr) throw std::bad_alloc();
+    std::shared_ptr<const AVFrame> picture(f, [](const AVFrame* p) {
+      AVFrame* q = const_cast<AVFrame*>(p);
+      av_frame_free(&q);
+    });
+    f->format = format;
+    f->width = width_;
+    f->height = height_;
+    f->buf[0] = av_buffer_pool_get(pool_);
+    if (f->buf[0] == nullptr) throw std::bad_alloc();
+    int rc = av_image_fill_arrays(f->data, f->linesize, f->buf[0]->data, format, width_,
+                                  height_, kAlign);
+    if (rc >= 0) rc = av_frame_copy(f, decoded);
+    if (rc >= 0) rc = av_frame_copy_props(f, decoded);
+    av_frame_unref(decoded);
+    if (rc < 0) Fail(path, rc);
+    return DecodedPicture(std::move(picture));
+  }
+
+ private:
+  static constexpr int kAlign = 32;  // row alignment of the copies (swscale's SIMD rows)
+  [[noreturn]] static void Fail(const std::string& path, int rc) {
+    if (rc == AVERROR(ENOMEM)) throw std::bad_alloc();
+    throw ProcessingError(path + ": cannot copy a decoded frame (" + AvErrorText(rc) + ")");
+  }
+  AVBufferPool* pool_ = nullptr;
+  AVPixelFormat format_ = AV_PIX_FMT_NONE;
+  int width_ = 0, height_ = 0;
+};
 
 // Opens a media file and reads its stream headers; InputError naming the file otherwise.
 FormatPtr OpenMedia(const std::string& path) {
@@ -231,6 +279,7 @@ struct VideoReader::Impl {
   PacketPtr packet{av_packet_alloc()};
   FramePtr frame{av_frame_alloc()};
   std::unique_ptr<SwsContext, SwsDeleter> sws;
+  PicturePool pictures;  // buffers of the pictures ReadDecoded hands out, across chapters
 
   std::vector<ChapterIndex> chapter_index;  // per chapter, from the constructor
   // After a keyframe seek, indices come from the PTS (chapter_first_index + PTS / frame_ticks)
@@ -355,7 +404,7 @@ struct VideoReader::Impl {
       pending.reset();
     } else {
       if (!DecodeNext(&out->index, &out->time_s)) return false;
-      out->picture = TakePicture(frame.get());
+      out->picture = pictures.Take(frame.get(), paths[next_chapter - 1]);
     }
     if (bgr != nullptr) ConvertToBgr(out->picture.av_frame(), &sws, bgr);
     return true;
@@ -439,7 +488,7 @@ struct VideoReader::Impl {
     double time_s = 0;
     while (DecodeNext(&index, &time_s)) {
       if (time_s >= start_s - kSeekTimeTolerance_s) {
-        pending = DecodedFrame{index, time_s, TakePicture(frame.get())};
+        pending = DecodedFrame{index, time_s, pictures.Take(frame.get(), paths[next_chapter - 1])};
         break;
       }
       av_frame_unref(frame.get());

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/core.hpp>
@@ -137,6 +138,39 @@ TEST_F(VideoReaderTest, VariableFrameRateTimesFollowPts) {
     EXPECT_EQ(decoded[i].index, i);
     EXPECT_NEAR(decoded[i].time_s, spec.pts_ms[i] / 1000.0, 1e-6) << "frame " << i;
     EXPECT_GT(cv::PSNR(decoded[i].image, frames_[i]), 30.0) << "frame " << i;
+  }
+}
+
+// The pictures a caller keeps (the source keeps its selection window) live in buffers of the
+// reader's own, reused across chapters: every kept picture of three joined chapters, taken while
+// later ones were decoded, must still show its own frame, and release its buffer for reuse only
+// when dropped (a sliding window of 8 over the stream).
+TEST_F(VideoReaderTest, KeptPicturesSurviveChapterChangesAndBufferReuse) {
+  const std::vector<std::string> chapters = {Path("GH010001.MP4"), Path("GH020001.MP4"),
+                                             Path("GH030001.MP4")};
+  WriteTestVideo(chapters[0], {frames_.begin(), frames_.begin() + 13}, {});
+  WriteTestVideo(chapters[1], {frames_.begin() + 13, frames_.begin() + 26}, {});
+  WriteTestVideo(chapters[2], {frames_.begin() + 26, frames_.end()}, {});
+  const auto expected = ReadAll(chapters);
+  VideoReader reader(chapters);
+  DecodedFrame d;
+  std::vector<DecodedPicture> all;
+  std::deque<DecodedPicture> window;
+  while (reader.ReadDecoded(&d)) {
+    const size_t i = all.size();
+    ASSERT_LT(i, expected.size());
+    all.push_back(i % 3 == 0 ? d.picture : DecodedPicture());  // every third kept to the end
+    window.push_back(d.picture);
+    if (window.size() > 8) window.pop_front();
+    for (size_t k = 0; k < window.size(); ++k) {  // the window's pictures are still their frames
+      const size_t frame = i + 1 - window.size() + k;
+      ASSERT_EQ(cv::norm(window[k].ToBgr(), expected[frame].image, cv::NORM_INF), 0.0)
+          << "frame " << frame << " while reading " << i;
+    }
+  }
+  ASSERT_EQ(all.size(), expected.size());
+  for (size_t i = 0; i < all.size(); i += 3) {
+    EXPECT_EQ(cv::norm(all[i].ToBgr(), expected[i].image, cv::NORM_INF), 0.0) << "frame " << i;
   }
 }
 
