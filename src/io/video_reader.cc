@@ -77,7 +77,7 @@ void ConvertToBgr(const AVFrame* f, std::unique_ptr<SwsContext, SwsDeleter>* sws
 // across a chapter change (the source's selection window) would hold the old decoder's whole pool
 // while the next chapter's decoder fills a new one (about 70 frames more at each change of a
 // 1280x720 joined dive, docs/run.md session 25). Copying into buffers of one pool that outlives
-// the chapters costs about a tenth of the decoding and keeps the count of buffers flat;
+// the chapters keeps the count of buffers flat for about 0.7 % of a run's CPU (decoding: 11 %);
 // separately allocated copies fragment the heap instead (70 MB more peak RSS).
 class PicturePool {
  public:
@@ -97,7 +97,9 @@ class PicturePool {
       if (size < 0) Fail(path, size);
       pool_ = av_buffer_pool_init(static_cast<size_t>(size), av_buffer_alloc);
       if (pool_ == nullptr) throw std::bad_alloc();
-      format_ = format, width_ = decoded->width, height_ = decoded->height;
+      format_ = format;
+      width_ = decoded->width;
+      height_ = decoded->height;
     }
     AVFrame* f = av_frame_alloc();
     if (f == nullptr) throw std::bad_alloc();
