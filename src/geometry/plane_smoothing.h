@@ -69,7 +69,7 @@ constexpr std::span<const EnumName<SmoothingStatus>> EnumNames(SmoothingStatus) 
 struct PlaneSmoothingResult {
   std::vector<double> disparity_px;     // one per input point: smoothed, or the input's
   std::vector<SmoothingStatus> status;  // one per input point
-  std::array<int, 4> counts{};          // indexed by SmoothingStatus
+  std::array<int, kSmoothingStatusNames.size()> counts{};  // indexed by SmoothingStatus
   int count(SmoothingStatus s) const { return counts[static_cast<size_t>(s)]; }
 };
 

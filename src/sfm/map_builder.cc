@@ -19,6 +19,7 @@
 #include <tuple>
 
 #include "geometry/dense_stereo.h"
+#include "sfm/pnp_pose.h"
 #include "util/check.h"
 
 namespace reefmesh {
@@ -578,16 +579,7 @@ bool MapBuilder::Register(const PairObservation& pair, Eigen::Isometry3d* world_
   // The pose rvec / tvec give, and whether a keypoint's own 3D point (stereo or dense) lies
   // within max_track_disagreement of a landmark under it.
   auto world_from_left_of = [&]() {
-    cv::Mat rotation;
-    cv::Rodrigues(rvec, rotation);
-    Eigen::Matrix3d r;
-    Eigen::Vector3d t;
-    cv::cv2eigen(rotation, r);
-    cv::cv2eigen(tvec, t);
-    Eigen::Isometry3d cam_from_world = Eigen::Isometry3d::Identity();
-    cam_from_world.linear() = r;
-    cam_from_world.translation() = t;
-    return Eigen::Isometry3d(cam_from_world.inverse());
+    return Eigen::Isometry3d(CamFromWorldOfPnp(rvec, tvec).inverse());
   };
   auto agrees = [&](const cv::Vec3f& q, int64_t id, const Eigen::Isometry3d& pose) {
     const Eigen::Vector3d p(q[0], q[1], q[2]);

@@ -12,6 +12,7 @@
 #include <random>
 
 #include "geometry/stereo_rig.h"
+#include "sfm/pnp_pose.h"
 #include "util/check.h"
 
 namespace reefmesh {
@@ -260,15 +261,7 @@ SegmentAlignment AlignPnp(std::span<const PosedPair> earlier, std::span<const Po
                             cv::SOLVEPNP_EPNP)) {
       continue;
     }
-    cv::Mat rotation;
-    cv::Rodrigues(rvec, rotation);
-    Eigen::Matrix3d r;
-    Eigen::Vector3d t;
-    cv::cv2eigen(rotation, r);
-    cv::cv2eigen(tvec, t);
-    Eigen::Isometry3d cam_from_earlier = Eigen::Isometry3d::Identity();
-    cam_from_earlier.linear() = r;
-    cam_from_earlier.translation() = t;
+    const Eigen::Isometry3d cam_from_earlier = CamFromWorldOfPnp(rvec, tvec);
     const Eigen::Isometry3d hypothesis =
         cam_from_earlier.inverse() * later[j].world_from_left.inverse();
     std::vector<int> agreeing = inliers_of(hypothesis);
